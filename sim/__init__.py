@@ -1,0 +1,1 @@
+"""epg.sim — the electromechanical planetary-gear simulator (see README and MODEL.md)."""
