@@ -285,13 +285,15 @@ def solve(
         raise ValueError(f"t1 must exceed t0 (t0={t0}, t1={t1})")
     if sample_dt <= 0:
         raise ValueError(f"sample_dt must be > 0, got {sample_dt}")
-    ts0 = t0 if sample_from is None else sample_from
+    t0, t1 = float(t0), float(t1)
+    ts0 = t0 if sample_from is None else float(sample_from)
     n_samples = max(0, int(np.floor((t1 - ts0) / sample_dt + 1e-9)) + 1)
     y_out = np.full((n_samples, y0.size), np.nan)
     sec_t = np.empty(section_capacity)
     sec_y = np.empty((section_capacity, y0.size))
-    t_sec_from = t0 if section_from is None else section_from
-    h = first_step if first_step is not None else min(h_max, (t1 - t0) / 100)
+    t_sec_from = t0 if section_from is None else float(section_from)
+    h_max, sample_dt, fixed_step = float(h_max), float(sample_dt), float(fixed_step)
+    h = float(first_step) if first_step is not None else min(h_max, (t1 - t0) / 100)
     chunk = (t1 - t0) if chunk is None else chunk
     t, y, k, n_sec = t0, np.asarray(y0, dtype=float).copy(), 0, 0
     n_acc = n_rej = n_rhs = 0

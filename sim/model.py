@@ -1,0 +1,267 @@
+"""The coupled motor–planetary-gear model: compiled constants, state layout, right-hand side, diagnostics.
+
+State (N planets, 12 + 2N entries), chosen so that nothing but the sun angle grows with time (better
+conditioned than absolute angles, and directly the angle-free state of decision 11):
+
+    [ψ_sd, ψ_sq, ψ_rd, ψ_rq,                     synchronous-frame flux linkages, Wb
+     q_M = θ_M − θ_s,  θ_s,                        motor-shaft twist, sun angle (the cyclic mesh phase), rad
+     u_sp,i = r_bs θ_s − r_bp θ_p,i (i = 1..N),    sun–planet LOA displacement without error, m
+     u_sr = r_bs θ_s − r_br θ_r,                   sun–ring LOA displacement, m (u_rp,i = u_sr − u_sp,i)
+     q_L = θ_r − θ_L,                              load-shaft twist, rad
+     ω_M, ω_s, ω_p,1..N, ω_r, ω_L]                 speeds, rad/s, positive in each body's running direction
+
+Mesh forces come from the mesh potential V = ½ k(φ) f(u − e(φ), b)² (decision 7), so the angle-dependent
+stiffness and transmission error also load the sun's rotation through ∂V/∂θ_s, and a Rayleigh function
+½ c (d/dt(u − e))² gives the mesh damping (always on, Kahraman–Singh practice [A]). With constant supply
+voltage and load the system is autonomous; the energy balance closes (tests/sim/test_model.py).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from sim.mesh import dead_zone, friction
+
+TWO_PI = 2.0 * math.pi
+
+
+class System(NamedTuple):
+    """Everything the right-hand side needs, in SI units (built by :func:`sim.simulate.build`).
+
+    Per-planet data are tuples, not arrays: tuples pass by value, with no reference counting at each call —
+    that alone made the right-hand side about 1.5x faster.
+    """
+
+    # motor
+    r_s: float
+    r_r: float
+    l_s: float
+    l_r: float
+    l_m: float
+    det_l: float
+    pole_pairs: float
+    w_e: float
+    v_m: float
+    j_m: float
+    b_m: float
+    # shafts and bodies
+    n_planets: int
+    z_s: float
+    rb_s: float
+    rb_p: float
+    rb_r: float
+    i_s: float
+    i_p: float
+    i_r: float
+    i_l: float
+    k2: float
+    c2: float
+    k1: float
+    c1: float
+    c_drag: float
+    t_load: float
+    # meshes: mean stiffness, variation, damping, half backlash, error amplitude, phase offsets (rad)
+    k_sp: float
+    k_rp: float
+    eps: float
+    c_sp: float
+    c_rp: float
+    b_sp: float
+    b_rp: float
+    e_a: float
+    off_sp: tuple[float, ...]
+    off_rp: tuple[float, ...]
+    cos_sp: tuple[float, ...]
+    sin_sp: tuple[float, ...]
+    cos_rp: tuple[float, ...]
+    sin_rp: tuple[float, ...]
+    # friction (constant μ) and contact geometry of each mesh type
+    mu: float
+    v_eps: float
+    pitch_sp: float
+    start_sp: float
+    end_sp: float
+    arm2_sp: float
+    pitch_rp: float
+    start_rp: float
+    end_rp: float
+    arm2_rp: float
+
+
+def state_names(n_planets: int) -> list[str]:
+    n = range(1, n_planets + 1)
+    return (["psi_sd_wb", "psi_sq_wb", "psi_rd_wb", "psi_rq_wb", "twist_motor_rad", "theta_sun_rad"]
+            + [f"u_sp{i}_m" for i in n] + ["u_sr_m", "twist_load_rad", "w_motor_rad_s", "w_sun_rad_s"]
+            + [f"w_planet{i}_rad_s" for i in n] + ["w_ring_rad_s", "w_load_rad_s"])
+
+
+class Index(NamedTuple):
+    """Positions in the state vector for N planets."""
+
+    twist_motor: int
+    theta_sun: int
+    u_sp: slice
+    u_sr: int
+    twist_load: int
+    w_motor: int
+    w_sun: int
+    w_planet: slice
+    w_ring: int
+    w_load: int
+
+    @classmethod
+    def for_planets(cls, n: int) -> Index:
+        return cls(4, 5, slice(6, 6 + n), 6 + n, 7 + n, 8 + n, 9 + n, slice(10 + n, 10 + 2 * n), 10 + 2 * n,
+                   11 + 2 * n)
+
+
+# Diagnostic row: scalars first, then per-planet blocks of N.
+D_TORQUE_E, D_I_SD, D_I_SQ, D_I_RD, D_I_RQ = 0, 1, 2, 3, 4
+D_P_IN, D_P_COPPER, D_P_MOTOR_FRICTION, D_P_SHAFT_DAMPING, D_P_MESH_DAMPING = 5, 6, 7, 8, 9
+D_P_BEARING_DRAG, D_P_TOOTH_FRICTION, D_P_LOAD, D_E_KINETIC, D_E_ELASTIC, D_E_MAGNETIC = 10, 11, 12, 13, 14, 15
+D_SCALARS = 16
+D_BLOCKS = ("force_sp_n", "force_rp_n", "deflection_sp_m", "deflection_rp_m")
+
+
+def n_diagnostics(n_planets: int) -> int:
+    return D_SCALARS + len(D_BLOCKS) * n_planets
+
+
+@njit(cache=True, inline="always")
+def _mechanics(y, p, dydt, diag):
+    """Evaluate dy/dt; when ``diag`` is non-empty also fill the diagnostic row (powers, energies, forces)."""
+    n = p.n_planets
+    want = diag.size > 0
+    # Motor, synchronous frame: dψ_s/dt = v_s − R_s i_s − jω_e ψ_s;  dψ_r/dt = −R_r i_r − j(ω_e − p ω_M) ψ_r.
+    psd, psq, prd, prq = y[0], y[1], y[2], y[3]
+    isd = (p.l_r * psd - p.l_m * prd) / p.det_l
+    isq = (p.l_r * psq - p.l_m * prq) / p.det_l
+    ird = (p.l_s * prd - p.l_m * psd) / p.det_l
+    irq = (p.l_s * prq - p.l_m * psq) / p.det_l
+    torque_e = 1.5 * p.pole_pairs * (psd * isq - psq * isd)
+    wm = y[8 + n]
+    ws = y[9 + n]
+    wr = y[10 + 2 * n]
+    wl = y[11 + 2 * n]
+    w_slip = p.w_e - p.pole_pairs * wm
+    dydt[0] = p.v_m - p.r_s * isd + p.w_e * psq
+    dydt[1] = -p.r_s * isq - p.w_e * psd
+    dydt[2] = -p.r_r * ird + w_slip * prq
+    dydt[3] = -p.r_r * irq - w_slip * prd
+    t2 = p.k2 * y[4] + p.c2 * (wm - ws)
+    t1 = p.k1 * y[7 + n] + p.c1 * (wr - wl)
+    phi_s = p.z_s * y[5]
+    cph = math.cos(phi_s)
+    sph = math.sin(phi_s)
+    u_sr = y[6 + n]
+    du_sr = p.rb_s * ws - p.rb_r * wr
+    torque_sun = t2
+    torque_ring = -t1
+    p_mesh_damping = 0.0
+    p_drag = 0.0
+    p_friction = 0.0
+    e_elastic = 0.0
+    e_planets = 0.0
+    for i in range(n):
+        wp = y[10 + n + i]
+        u_sp = y[6 + i]
+        du_sp = p.rb_s * ws - p.rb_p * wp
+        # Sun–planet mesh: cos/sin of (φ_s − offset) by rotation, one sincos per call.
+        c = cph * p.cos_sp[i] + sph * p.sin_sp[i]
+        s = sph * p.cos_sp[i] - cph * p.sin_sp[i]
+        k = p.k_sp * (1.0 + p.eps * c)
+        dk = -p.k_sp * p.eps * s
+        de = p.e_a * c
+        d = u_sp - p.e_a * s
+        f = dead_zone(d, p.b_sp)
+        d_dot = du_sp - de * p.z_s * ws
+        force_sp = k * f + p.c_sp * d_dot
+        torque_sun += -p.rb_s * force_sp + p.z_s * (de * force_sp - 0.5 * dk * f * f)
+        torque_p = p.rb_p * force_sp - p.c_drag * wp
+        if f != 0.0:
+            tf1, tf2, pf = friction(p.mu, abs(force_sp), phi_s - p.off_sp[i], ws, wp, p.start_sp, p.end_sp,
+                                    p.pitch_sp, p.arm2_sp, -1.0, p.v_eps)
+            torque_sun += tf1
+            torque_p += tf2
+            p_friction += pf
+        # Ring–planet mesh.
+        c = cph * p.cos_rp[i] + sph * p.sin_rp[i]
+        s = sph * p.cos_rp[i] - cph * p.sin_rp[i]
+        k_r = p.k_rp * (1.0 + p.eps * c)
+        dk_r = -p.k_rp * p.eps * s
+        de_r = p.e_a * c
+        d_r = u_sr - u_sp - p.e_a * s
+        f_r = dead_zone(d_r, p.b_rp)
+        d_dot_r = du_sr - du_sp - de_r * p.z_s * ws
+        force_rp = k_r * f_r + p.c_rp * d_dot_r
+        torque_sun += p.z_s * (de_r * force_rp - 0.5 * dk_r * f_r * f_r)
+        torque_p -= p.rb_p * force_rp
+        torque_ring += p.rb_r * force_rp
+        if f_r != 0.0:
+            tf1, tf2, pf = friction(p.mu, abs(force_rp), phi_s - p.off_rp[i], wp, wr, p.start_rp, p.end_rp,
+                                    p.pitch_rp, p.arm2_rp, 1.0, p.v_eps)
+            torque_p += tf1
+            torque_ring += tf2
+            p_friction += pf
+        dydt[6 + i] = du_sp
+        dydt[10 + n + i] = torque_p / p.i_p
+        if want:
+            p_mesh_damping += p.c_sp * d_dot * d_dot + p.c_rp * d_dot_r * d_dot_r
+            p_drag += p.c_drag * wp * wp
+            e_elastic += 0.5 * (k * f * f + k_r * f_r * f_r)
+            e_planets += 0.5 * p.i_p * wp * wp
+            diag[D_SCALARS + i] = force_sp
+            diag[D_SCALARS + n + i] = force_rp
+            diag[D_SCALARS + 2 * n + i] = d
+            diag[D_SCALARS + 3 * n + i] = d_r
+    dydt[4] = wm - ws
+    dydt[5] = ws
+    dydt[6 + n] = du_sr
+    dydt[7 + n] = wr - wl
+    dydt[8 + n] = (torque_e - t2 - p.b_m * wm) / p.j_m
+    dydt[9 + n] = torque_sun / p.i_s
+    dydt[10 + 2 * n] = torque_ring / p.i_r
+    dydt[11 + 2 * n] = (t1 - p.t_load) / p.i_l
+    if want:
+        diag[D_TORQUE_E] = torque_e
+        diag[D_I_SD] = isd
+        diag[D_I_SQ] = isq
+        diag[D_I_RD] = ird
+        diag[D_I_RQ] = irq
+        diag[D_P_IN] = 1.5 * p.v_m * isd
+        diag[D_P_COPPER] = 1.5 * (p.r_s * (isd * isd + isq * isq) + p.r_r * (ird * ird + irq * irq))
+        diag[D_P_MOTOR_FRICTION] = p.b_m * wm * wm
+        diag[D_P_SHAFT_DAMPING] = p.c2 * (wm - ws) ** 2 + p.c1 * (wr - wl) ** 2
+        diag[D_P_MESH_DAMPING] = p_mesh_damping
+        diag[D_P_BEARING_DRAG] = p_drag
+        diag[D_P_TOOTH_FRICTION] = p_friction
+        diag[D_P_LOAD] = p.t_load * wl
+        diag[D_E_KINETIC] = 0.5 * (p.j_m * wm * wm + p.i_s * ws * ws + p.i_r * wr * wr + p.i_l * wl * wl) + e_planets
+        diag[D_E_ELASTIC] = e_elastic + 0.5 * (p.k2 * y[4] ** 2 + p.k1 * y[7 + n] ** 2)
+        diag[D_E_MAGNETIC] = 0.75 * (psd * isd + psq * isq + prd * ird + prq * irq)
+
+
+@njit(cache=True, inline="always")
+def rhs(t, y, p, dydt):
+    """Right-hand side dy/dt for the compiled solver (and, through ``rhs.py_func``, for scipy)."""
+    _mechanics(y, p, dydt, dydt[:0])  # an empty view: no diagnostics, no allocation
+
+
+@njit(cache=True)
+def sun_mesh_cycles(y, p):
+    """Section coordinate: sun mesh phase Z_s θ_s in cycles; the section is each integer crossing."""
+    return p.z_s * y[5] / TWO_PI
+
+
+@njit(cache=True)
+def diagnostics(ys, p):
+    """Diagnostic rows (see the D_* constants) for each state row of ``ys``."""
+    out = np.empty((ys.shape[0], D_SCALARS + 4 * p.n_planets))
+    scratch = np.empty(ys.shape[1])
+    for r in range(ys.shape[0]):
+        _mechanics(ys[r], p, scratch, out[r])
+    return out

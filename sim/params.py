@@ -1,0 +1,202 @@
+"""Parameters as plain data: frozen dataclasses with SI units in the field names, validated on creation.
+
+Three groups: the motor (:class:`MotorParams`), the gearbox (:class:`GearParams`) and the paper's knobs
+(:class:`OperatingPoint`); a :class:`Preset` bundles the first two under a name and a version. Every field
+that can be wrong is checked against an allowed range; :class:`ParameterError` names the field, the value
+and the range, so a CLI or REST layer can pass the message to the user as is.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Literal
+
+
+class ParameterError(ValueError):
+    """A parameter outside its allowed range."""
+
+
+def _check(obj: object, name: str, lo: float, hi: float, *, lo_open: bool = False) -> None:
+    value = getattr(obj, name)
+    if value is None:
+        return
+    ok = isinstance(value, int | float) and math.isfinite(value)
+    ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
+    if not ok:
+        left = "(" if lo_open else "["
+        raise ParameterError(f"{type(obj).__name__}.{name} = {value!r} is outside the allowed range {left}{lo}, {hi}]")
+
+
+@dataclass(frozen=True)
+class MotorParams:
+    """Three-phase squirrel-cage induction motor, T-equivalent circuit (per phase, referred to the stator).
+
+    Defaults: the MATLAB/Simscape "10 HP, 400 V, 50 Hz, 1440 rpm" machine as reproduced in LBNL Modelica
+    Buildings (IM_10HP_400V_50Hz.mo), MODEL.md 2.2; ``viscous_friction_nms`` is a recalled preset value [U].
+    """
+
+    stator_resistance_ohm: float = 0.7384
+    rotor_resistance_ohm: float = 0.7402
+    stator_leakage_h: float = 3.045e-3
+    rotor_leakage_h: float = 3.045e-3
+    magnetizing_h: float = 0.1241
+    rotor_inertia_kgm2: float = 0.0343
+    viscous_friction_nms: float = 5e-4
+    pole_pairs: int = 2
+    supply_frequency_hz: float = 50.0
+    rated_voltage_v: float = 380.0
+
+    def __post_init__(self) -> None:
+        for name in ("stator_resistance_ohm", "rotor_resistance_ohm", "stator_leakage_h", "rotor_leakage_h",
+                     "magnetizing_h", "rotor_inertia_kgm2"):
+            _check(self, name, 0.0, 1e3, lo_open=True)
+        _check(self, "viscous_friction_nms", 0.0, 10.0)
+        _check(self, "pole_pairs", 1, 16)
+        _check(self, "supply_frequency_hz", 1.0, 400.0)
+        _check(self, "rated_voltage_v", 1.0, 1e4)
+
+
+@dataclass(frozen=True)
+class GearParams:
+    """Star planetary gear (carrier fixed): motor → shaft → sun → N planets → ring → shaft → load.
+
+    Geometry is standard involute (no profile shift). ``mesh_frequency_ratio`` selects Option B of MODEL.md 4:
+    the sun, planet and ring inertias are multiplied by s_I so that the sun–planet mesh frequency at
+    ``reference_speed_rpm`` equals ``mesh_frequency_ratio`` times the mesh natural frequency (None: physical
+    inertias). Thermal backlash change follows MODEL.md 3.2: gears at the temperature rise, the carrier/housing
+    at ``housing_temperature_ratio`` times it; ``ring_thermal_sign`` = +1 keeps the physical sign (ring–planet
+    clearance opens with heat), −1 applies it as a reduction as the paper implies.
+    """
+
+    sun_teeth: int = 28
+    planet_teeth: int = 20
+    ring_teeth: int = 68
+    planets: int = 4
+    module_m: float = 2e-3
+    pressure_angle_deg: float = 20.0
+    face_width_m: float = 0.02
+    sun_inertia_kgm2: float = 1.64e-4
+    planet_inertia_kgm2: float = 3.53e-5
+    ring_inertia_kgm2: float = 3.01e-3
+    load_inertia_kgm2: float = 0.5
+    motor_shaft_stiffness_nm_per_rad: float = 3.0e4
+    load_shaft_stiffness_nm_per_rad: float = 1.0e5
+    shaft_damping_ratio: float = 0.02
+    sun_planet_stiffness_n_per_m: float = 3.3e8
+    ring_planet_stiffness_n_per_m: float = 4.0e8
+    planet_bearing_drag_nms: float = 5e-4
+    mesh_phasing: Literal["geometric", "in_phase"] = "geometric"
+    ring_sun_phase_cycles: float = 0.0
+    gear_expansion_per_k: float = 11.5e-6
+    housing_expansion_per_k: float = 11.5e-6
+    housing_temperature_ratio: float = 0.0
+    ring_thermal_sign: int = 1
+    length_scale_m: float = 10e-6
+    mesh_frequency_ratio: float | None = None
+    reference_speed_rpm: float = 1440.0
+    sliding_velocity_smoothing_m_per_s: float = 1e-3
+
+    def __post_init__(self) -> None:
+        _check(self, "sun_teeth", 12, 400)
+        _check(self, "planet_teeth", 12, 400)
+        _check(self, "planets", 1, 12)
+        if self.ring_teeth != self.sun_teeth + 2 * self.planet_teeth:
+            raise ParameterError(
+                f"GearParams.ring_teeth = {self.ring_teeth} must equal sun_teeth + 2 planet_teeth = "
+                f"{self.sun_teeth + 2 * self.planet_teeth} (standard star gear)")
+        if (self.sun_teeth + self.ring_teeth) % self.planets:
+            raise ParameterError(
+                f"GearParams.planets = {self.planets}: (sun_teeth + ring_teeth) = "
+                f"{self.sun_teeth + self.ring_teeth} must be divisible by it for equally spaced planets")
+        _check(self, "module_m", 1e-4, 0.1, lo_open=True)
+        _check(self, "pressure_angle_deg", 10.0, 35.0)
+        _check(self, "face_width_m", 1e-4, 1.0, lo_open=True)
+        for name in ("sun_inertia_kgm2", "planet_inertia_kgm2", "ring_inertia_kgm2", "load_inertia_kgm2",
+                     "motor_shaft_stiffness_nm_per_rad", "load_shaft_stiffness_nm_per_rad",
+                     "sun_planet_stiffness_n_per_m", "ring_planet_stiffness_n_per_m", "length_scale_m",
+                     "reference_speed_rpm", "sliding_velocity_smoothing_m_per_s"):
+            _check(self, name, 0.0, 1e12, lo_open=True)
+        _check(self, "shaft_damping_ratio", 0.0, 1.0)
+        _check(self, "planet_bearing_drag_nms", 0.0, 10.0)
+        if self.mesh_phasing not in ("geometric", "in_phase"):
+            raise ParameterError(f"GearParams.mesh_phasing = {self.mesh_phasing!r} must be 'geometric' or 'in_phase'")
+        _check(self, "ring_sun_phase_cycles", 0.0, 1.0)
+        _check(self, "gear_expansion_per_k", -1e-4, 1e-4)
+        _check(self, "housing_expansion_per_k", -1e-4, 1e-4)
+        _check(self, "housing_temperature_ratio", 0.0, 2.0)
+        if self.ring_thermal_sign not in (-1, 1):
+            raise ParameterError(f"GearParams.ring_thermal_sign = {self.ring_thermal_sign!r} must be -1 or +1")
+        _check(self, "mesh_frequency_ratio", 0.0, 20.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """The paper's knobs. The load is set by exactly one of three readings (MODEL.md decision 2):
+
+    - ``current_a``: referred rotor current I_2' (the paper's "current"); the load torque it implies is
+      resolved at the motor's rated voltage and then held when ``voltage_v`` changes (decision 3);
+    - ``stator_current_a``: stator RMS current I_1 (what an ammeter reads), also resolved at rated voltage;
+    - ``load_torque_nm``: the steady load torque the motor delivers, in N·m at the motor shaft.
+
+    ``error_amplitude`` is the static transmission-error amplitude in units of the length scale b_c;
+    ``half_backlash_um`` is b_0, the paper's "tooth side gap" (decision 5); ``wear_um`` opens each mesh's
+    half backlash by the same amount (MODEL.md 3.2).
+    """
+
+    current_a: float | None = 10.0
+    stator_current_a: float | None = None
+    load_torque_nm: float | None = None
+    voltage_v: float = 380.0
+    temperature_rise_c: float = 50.0
+    wear_um: float = 10.0
+    damping_ratio: float = 0.01
+    stiffness_variation: float = 0.3
+    error_amplitude: float = 0.2
+    friction_coefficient: float = 0.05
+    half_backlash_um: float = 10.0
+
+    def __post_init__(self) -> None:
+        given = [n for n in ("current_a", "stator_current_a", "load_torque_nm") if getattr(self, n) is not None]
+        if len(given) != 1:
+            raise ParameterError(
+                "OperatingPoint: give exactly one of current_a, stator_current_a, load_torque_nm "
+                f"(got {', '.join(given) or 'none'})")
+        _check(self, "current_a", 0.0, 500.0)
+        _check(self, "stator_current_a", 0.0, 500.0)
+        _check(self, "load_torque_nm", -1e4, 1e4)
+        _check(self, "voltage_v", 0.0, 2e4, lo_open=True)
+        _check(self, "temperature_rise_c", -100.0, 300.0)
+        _check(self, "wear_um", 0.0, 1000.0)
+        _check(self, "damping_ratio", 0.0, 2.0)
+        _check(self, "stiffness_variation", 0.0, 0.99)
+        _check(self, "error_amplitude", 0.0, 100.0)
+        _check(self, "friction_coefficient", 0.0, 0.5)
+        _check(self, "half_backlash_um", 0.0, 1000.0)
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A named, versioned parameter set for the motor and the gearbox."""
+
+    name: str
+    version: str
+    description: str
+    motor: MotorParams
+    gear: GearParams
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "version": self.version, "description": self.description,
+                "motor": asdict(self.motor), "gear": asdict(self.gear)}
+
+    @property
+    def sha256(self) -> str:
+        """Content hash of the parameters (not of the description), stable across runs and platforms."""
+        payload = json.dumps({"motor": asdict(self.motor), "gear": asdict(self.gear)}, sort_keys=True)
+        return hashlib.sha256(payload.encode()).hexdigest()
+
+
+def field_names(cls: type) -> list[str]:
+    return [f.name for f in fields(cls)]

@@ -1,0 +1,192 @@
+"""Decision rule and the public entry points (sequence, map, flow)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ._flow import Rhs, Section, section_returns
+from ._lyapunov import iterate_map, lyapunov_from_log_stretch
+from ._points import (
+    correlation_dimension,
+    count_invariant_curves,
+    default_tol,
+    detect_period,
+    spectral_evidence,
+    zero_one_test,
+)
+from ._result import DEFAULT_THRESHOLDS, MIN_POINTS, LyapunovEstimate, RegimeResult, Thresholds
+
+
+def _as_points(points: np.ndarray) -> np.ndarray:
+    """Validate and reshape to (N, d); the reason for rejecting goes into the ValueError."""
+    p = np.asarray(points, dtype=float)
+    if p.ndim == 1:
+        p = p[:, None]
+    if p.ndim != 2:
+        raise ValueError(f"points must have shape (n,) or (n, d), got {p.shape}")
+    if len(p) < MIN_POINTS:
+        raise ValueError(f"too few points: {len(p)} < {MIN_POINTS} (the 0-1 test and block comparison need them)")
+    if p.shape[1] == 0:
+        raise ValueError("points have zero components")
+    bad = ~np.all(np.isfinite(p), axis=1)
+    if np.any(bad):
+        raise ValueError(f"points contain NaN or inf (first at index {int(np.argmax(bad))})")
+    return p
+
+
+def _decide(
+    period: int | None,
+    verdict: str,
+    k: float,
+    dim: float,
+    broadband: bool,
+    lle: LyapunovEstimate | None,
+    th: Thresholds,
+) -> tuple[str, tuple[str, ...]]:
+    """The binding project rule; returns (regime, reasons)."""
+    if period is not None:
+        return "periodic", (f"recurrent within tol with n = {period}, first and last blocks agree",)
+    reasons = []
+    if verdict != "consistent":
+        reasons.append(f"block comparison: {verdict}")
+    dim_qp = th.dim_qp_min <= dim <= th.dim_qp_max
+    if lle is not None and not lle.converged:
+        reasons.append(f"exponent not converged (drift {lle.drift:.2f}); points-only rule used")
+        lle = None
+    if lle is not None:
+        if lle.value > th.lle_chaos_min and k > th.k_chaos_min:
+            return "chaotic", (*reasons, f"LLE {lle.value:.4g} > {th.lle_chaos_min} and K {k:.3f} > {th.k_chaos_min}")
+        if abs(lle.value) < th.lle_qp_max and k < th.k_qp_max and dim_qp:
+            return "quasi_periodic", (*reasons, f"|LLE| {abs(lle.value):.2g} < {th.lle_qp_max}, K {k:.3f}, D2 {dim:.2f}")
+        return "uncertain", (*reasons, f"LLE {lle.value:.4g}, K {k:.3f}, D2 {dim:.2f} fit no rule")
+    if k > th.k_chaos_min and dim > th.dim_chaos_min and broadband:
+        return "chaotic", (*reasons, f"no exponent; K {k:.3f}, D2 {dim:.2f} > {th.dim_chaos_min}, broadband")
+    if k < th.k_qp_max and dim_qp:
+        return "quasi_periodic", (*reasons, f"no exponent; K {k:.3f} < {th.k_qp_max}, D2 {dim:.2f}")
+    return "uncertain", (*reasons, f"no exponent; K {k:.3f}, D2 {dim:.2f}, broadband {broadband} fit no rule")
+
+
+def classify_sequence(
+    points: np.ndarray,
+    *,
+    tol: float | None = None,
+    observable: int = 0,
+    lle: LyapunovEstimate | None = None,
+    lle_flow: LyapunovEstimate | None = None,
+    mean_return_time: float | None = None,
+    seed: int = 0,
+    thresholds: Thresholds = DEFAULT_THRESHOLDS,
+) -> RegimeResult:
+    """Label section or map samples, shape (n,) or (n, d), in the caller's units.
+
+    tol is the absolute clustering tolerance on ||P_{k+n} - P_k|| (gear: b_c = 10 um); default
+    1e-6 * max(1, median |P|).  ``observable`` is the column fed to the 0-1 test and the spectrum.  An
+    exponent is not estimated from points; pass one (per return, e.g. from a twin trajectory via
+    :func:`lyapunov_from_log_stretch`) as ``lle`` to use the exponent branch of the rule.
+    """
+    p = _as_points(points)
+    if not 0 <= observable < p.shape[1]:
+        raise ValueError(f"observable index {observable} out of range for {p.shape[1]} components")
+    tol = default_tol(p) if tol is None else float(tol)
+    if not tol > 0:
+        raise ValueError(f"tol must be > 0, got {tol}")
+    phi = p[:, observable]
+    period, rec_err, verdict = detect_period(p, tol, thresholds.max_period)
+    k, k_flag = zero_one_test(phi, tol=tol, seed=seed)
+    line_fraction, incommensurate = spectral_evidence(phi, thresholds.max_period)
+    if period is None:
+        dim = correlation_dimension(p, tol=tol)
+        n_curves = count_invariant_curves(p, thresholds.max_period)
+    else:  # a finite set of points
+        dim, n_curves = 0.0, None
+    regime, reasons = _decide(
+        period, verdict, k, dim, line_fraction < thresholds.line_fraction_max, lle, thresholds
+    )
+    return RegimeResult(
+        regime=regime,
+        period=period,
+        n_points=len(p),
+        tol=tol,
+        recurrence_error=rec_err,
+        block_verdict=verdict,
+        k_01=k,
+        k_01_flag=k_flag,
+        correlation_dimension=dim,
+        spectral_line_fraction=line_fraction,
+        incommensurate_frequency=incommensurate,
+        n_curves=n_curves,
+        lle=lle,
+        lle_flow=lle_flow,
+        mean_return_time=mean_return_time,
+        reasons=reasons,
+    )
+
+
+def classify_map(
+    f: Callable[[np.ndarray], np.ndarray],
+    x0: np.ndarray | float,
+    *,
+    n_transient: int,
+    n_points: int,
+    jacobian: Callable[[np.ndarray], np.ndarray] | None = None,
+    tol: float | None = None,
+    observable: int = 0,
+    rel_perturbation: float = 1e-8,
+    seed: int = 0,
+    thresholds: Thresholds = DEFAULT_THRESHOLDS,
+) -> RegimeResult:
+    """Label an iterated map x -> f(x) from n_points iterates after n_transient, exponent per iteration.
+
+    The exponent comes from the dynamics: tangent method if ``jacobian(x)`` (d x d) is given, else
+    two-trajectory renormalisation with initial separation rel_perturbation * max(1, |x|).
+    """
+    if n_transient < 0 or n_points < MIN_POINTS:
+        raise ValueError(f"need n_transient >= 0 and n_points >= {MIN_POINTS}, got {n_transient}, {n_points}")
+    points, logs = iterate_map(
+        f, x0, n_transient=n_transient, n_points=n_points, jacobian=jacobian,
+        rel_perturbation=rel_perturbation, seed=seed,
+    )
+    lle = lyapunov_from_log_stretch(logs, unit="iteration", max_drift=thresholds.lle_max_drift)
+    return classify_sequence(points, tol=tol, observable=observable, lle=lle, seed=seed, thresholds=thresholds)
+
+
+def classify_flow(
+    rhs: Rhs,
+    y0: np.ndarray,
+    section: Section,
+    *,
+    t_transient: float,
+    n_section_points: int,
+    tol: float | None = None,
+    observable: int = 0,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    max_return_time: float = 1e3,
+    rel_perturbation: float = 1e-8,
+    seed: int = 0,
+    thresholds: Thresholds = DEFAULT_THRESHOLDS,
+) -> RegimeResult:
+    """Label an autonomous ODE dy/dt = rhs(t, y) from its crossings of ``section``.
+
+    The decision uses the section-map exponent per return (decision 11); the plain flow exponent per
+    unit time is reported as ``lle_flow``.  ``observable`` indexes ``section.components``.  Integration:
+    solve_ivp DOP853 with rtol/atol, one solve per return (companions renormalised each return).
+    """
+    if t_transient < 0 or n_section_points < MIN_POINTS:
+        raise ValueError(
+            f"need t_transient >= 0 and n_section_points >= {MIN_POINTS}, got {t_transient}, {n_section_points}"
+        )
+    ret = section_returns(
+        rhs, y0, section, t_transient=t_transient, n_returns=n_section_points, rtol=rtol, atol=atol,
+        max_return_time=max_return_time, rel_perturbation=rel_perturbation, seed=seed,
+    )
+    lle = lyapunov_from_log_stretch(ret.log_stretch_section, unit="return", max_drift=thresholds.lle_max_drift)
+    lle_flow = lyapunov_from_log_stretch(
+        ret.log_stretch_flow, ret.return_times, unit="time", max_drift=thresholds.lle_max_drift
+    )
+    return classify_sequence(
+        ret.points, tol=tol, observable=observable, lle=lle, lle_flow=lle_flow,
+        mean_return_time=float(ret.return_times.mean()), seed=seed, thresholds=thresholds,
+    )

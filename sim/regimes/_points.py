@@ -1,0 +1,181 @@
+"""Evidence computed from section / map points alone: period, block comparison, 0-1 test, dimension,
+spectrum and invariant-curve count.  Points are an (N, d) array in the caller's units."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import fft
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+from scipy.spatial.distance import pdist
+
+
+def default_tol(points: np.ndarray) -> float:
+    """1e-6 of a robust magnitude (median point norm, floored at 1).
+
+    Not relative to the range: the range of a fixed point is zero.
+    """
+    return 1e-6 * max(1.0, float(np.median(np.linalg.norm(points, axis=1))))
+
+
+def recurrence_errors(points: np.ndarray, max_period: int) -> np.ndarray:
+    """err[n-1] = max_k ||P[k+n] - P[k]|| for n = 1..max_period (inf where the record is too short)."""
+    n_pts = len(points)
+    err = np.full(max_period, np.inf)
+    for n in range(1, min(max_period, n_pts - 1) + 1):
+        err[n - 1] = np.sqrt(np.max(np.sum((points[n:] - points[:-n]) ** 2, axis=1)))
+    return err
+
+
+def _phase_centres(points: np.ndarray, index: np.ndarray, n: int) -> np.ndarray:
+    """Mean point of each orbit phase (absolute index mod n)."""
+    return np.array([points[index % n == j].mean(axis=0) for j in range(n)])
+
+
+def detect_period(points: np.ndarray, tol: float, max_period: int) -> tuple[int | None, float, str]:
+    """Period test by recurrence within tol, guarded by a first-block / last-block comparison.
+
+    Returns (period or None, recurrence error of the accepted n or the best n, block verdict).  The
+    smallest n with max_k ||P[k+n] - P[k]|| < tol is the cluster count; the block comparison rejects slow
+    drift that the step-to-step test cannot see and long transients that only settle at the end.
+    """
+    n_pts = len(points)
+    block = n_pts // 4
+    index = np.arange(n_pts)
+    first, last = slice(0, block), slice(n_pts - block, n_pts)
+    err = recurrence_errors(points, max_period)
+    passing = np.flatnonzero(err < tol)
+    if passing.size:
+        n = int(passing[0]) + 1
+        shift = np.max(
+            np.linalg.norm(
+                _phase_centres(points[first], index[first], n) - _phase_centres(points[last], index[last], n),
+                axis=1,
+            )
+        )
+        return (n, float(err[n - 1]), "consistent") if shift < tol else (None, float(err[n - 1]), "drift")
+    best = float(np.min(err))
+    if np.any(recurrence_errors(points[last], min(max_period, block // 2)) < tol):
+        return None, best, "settling"
+    q_first = np.quantile(points[first], [0.05, 0.95], axis=0)
+    q_last = np.quantile(points[last], [0.05, 0.95], axis=0)
+    q_all = np.quantile(points, [0.05, 0.95], axis=0)
+    extent = q_all[1] - q_all[0]
+    agree = np.all(np.abs(q_first - q_last) <= 0.25 * extent + tol)
+    return None, best, "consistent" if agree else "inconsistent"
+
+
+def zero_one_test(phi: np.ndarray, *, tol: float = 0.0, n_c: int = 100, seed: int = 0) -> tuple[float, str | None]:
+    """Gottwald-Melbourne (2009) correlation 0-1 test: K ~ 0 regular, K ~ 1 chaotic.
+
+    Returns (K, flag).  A constant observable (peak-to-peak <= tol) makes every D_c(n) vanish and K
+    undefined; it is regular, so K = 0 with flag "constant_observable".  All-degenerate c give flag
+    "undefined", K = 0.  M_c(n) is evaluated for all n <= N/10 at once through an FFT autocorrelation of
+    z_c = p_c + i q_c (cost O(N log N) per c instead of O(N^2/10)).
+    """
+    phi = np.asarray(phi, dtype=float)
+    n_pts = phi.size
+    if np.ptp(phi) <= tol:
+        return 0.0, "constant_observable"
+    c = np.random.default_rng(seed).uniform(np.pi / 5, 4 * np.pi / 5, n_c)
+    k = np.arange(1, n_pts + 1)
+    z = np.cumsum(phi[:, None] * np.exp(1j * np.outer(k, c)), axis=0)
+    n_cut = n_pts // 10
+    lags = np.arange(1, n_cut + 1)
+    cum = np.concatenate((np.zeros((1, n_c)), np.cumsum(np.abs(z) ** 2, axis=0)))
+    spec = fft.fft(z, fft.next_fast_len(2 * n_pts), axis=0)
+    cross = fft.ifft(spec * np.conj(spec), axis=0)[1 : n_cut + 1].real  # sum_j z[j+n] conj(z[j])
+    m = (cum[n_pts] - cum[lags] + cum[n_pts - lags] - 2.0 * cross) / (n_pts - lags)[:, None]
+    d = m - phi.mean() ** 2 * (1.0 - np.cos(np.outer(lags, c))) / (1.0 - np.cos(c))
+    lz = lags - lags.mean()
+    dz = d - d.mean(axis=0)
+    denom = np.linalg.norm(lz) * np.linalg.norm(dz, axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k_c = np.where(denom > 0, (lz @ dz) / denom, np.nan)
+    if np.all(np.isnan(k_c)):
+        return 0.0, "undefined"
+    return float(np.nanmedian(k_c)), None
+
+
+def correlation_dimension(
+    points: np.ndarray, *, tol: float = 0.0, max_points: int = 1500, mass_range: tuple[float, float] = (1e-3, 1e-1)
+) -> float:
+    """Grassberger-Procaccia correlation dimension: slope of log C(r) against log r.
+
+    The fit range is set in correlation mass C (fraction of pairs closer than r), not in r, so it adapts
+    to any scale; radii at or below tol are unresolved and left out.  Returns 0.0 when fewer than three
+    resolved radii remain (a finite set of points within tolerance).  At most ``max_points`` evenly
+    spaced points are used, which keeps the pair count ~1e6.
+    """
+    n_pts = len(points)
+    sample = points[np.linspace(0, n_pts - 1, min(n_pts, max_points)).astype(int)]
+    dist = pdist(sample)
+    lo = max(mass_range[0], 20.0 / dist.size)
+    mass = np.geomspace(lo, mass_range[1], 10)
+    radius = np.quantile(dist, mass)
+    keep = radius > tol
+    if np.count_nonzero(keep) < 3 or np.ptp(radius[keep]) == 0.0:
+        return 0.0
+    return float(np.polyfit(np.log(radius[keep]), np.log(mass[keep]), 1)[0])
+
+
+def spectral_evidence(phi: np.ndarray, max_denominator: int = 16) -> tuple[float, float | None]:
+    """Share of power in the strongest 5 % of frequency bins, and an incommensurate line if there is one.
+
+    Discrete (periodic / quasi-periodic) spectra put nearly all power in a few Hann-windowed lines;
+    broadband (chaotic) ones do not.  The incommensurate frequency (cycles per sample, in (0, 0.5]) is the
+    strongest of the five strongest peaks holding >= 1 % of the power that lies more than one bin from
+    every p/q with q <= max_denominator.
+    """
+    n_pts = phi.size
+    power = np.abs(fft.rfft((phi - phi.mean()) * np.hanning(n_pts))) ** 2
+    power = power[1:]
+    total = power.sum()
+    if total == 0.0:
+        return 1.0, None
+    top = max(1, math.ceil(0.05 * power.size))
+    line_fraction = float(np.sort(power)[-top:].sum() / total)
+    inner = power[1:-1]
+    peaks = np.flatnonzero((inner > power[:-2]) & (inner >= power[2:])) + 1
+    rationals = np.unique([p / q for q in range(1, max_denominator + 1) for p in range(q // 2 + 1)])
+    for i in peaks[np.argsort(power[peaks])[::-1][:5]]:
+        if power[i - 1 : i + 2].sum() < 0.01 * total:
+            break
+        la, lb, lc = np.log(power[i - 1 : i + 2] + 1e-300)
+        offset = 0.5 * (la - lc) / (la - 2 * lb + lc) if la - 2 * lb + lc != 0 else 0.0
+        freq = (i + 1 + offset) / n_pts  # bin i of power is rfft bin i+1
+        if np.min(np.abs(rationals - freq)) > 1.0 / n_pts:
+            return line_fraction, float(freq)
+    return line_fraction, None
+
+
+def count_invariant_curves(points: np.ndarray, max_curves: int = 16, link_factor: float = 4.0) -> int | None:
+    """Number m of connected pieces of the point set that the orbit visits in a fixed cyclic order.
+
+    Pieces are the components of the graph linking points closer than link_factor x the median
+    nearest-neighbour distance.  For a quasi-periodic orbit (dimension ~ 1) m is the number of invariant
+    circles, e.g. 3 for "triple quasi-periodic".  None if the pieces are more than max_curves or are not
+    visited as a single m-cycle.
+    """
+    tree = cKDTree(points)
+    nearest = tree.query(points, k=2)[0][:, 1]
+    radius = link_factor * float(np.median(nearest))
+    if radius == 0.0:
+        return None
+    pairs = tree.query_pairs(radius, output_type="ndarray")
+    n_pts = len(points)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n_pts, n_pts))
+    m, label = connected_components(graph, directed=False)
+    if m > max_curves:
+        return None
+    successor = np.full(m, -1)
+    successor[label[:-1]] = label[1:]
+    if np.any(successor[label[:-1]] != label[1:]) or np.any(successor < 0):
+        return None
+    piece, steps = successor[0], 1
+    while piece != 0 and steps <= m:
+        piece, steps = successor[piece], steps + 1
+    return m if steps == m and piece == 0 else None
