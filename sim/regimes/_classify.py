@@ -27,7 +27,9 @@ def _as_points(points: np.ndarray) -> np.ndarray:
     if p.ndim != 2:
         raise ValueError(f"points must have shape (n,) or (n, d), got {p.shape}")
     if len(p) < MIN_POINTS:
-        raise ValueError(f"too few points: {len(p)} < {MIN_POINTS} (the 0-1 test and block comparison need them)")
+        raise ValueError(
+            f"too few points: {len(p)} < {MIN_POINTS} (the 0-1 test and block comparison need them)"
+        )
     if p.shape[1] == 0:
         raise ValueError("points have zero components")
     bad = ~np.all(np.isfinite(p), axis=1)
@@ -57,9 +59,15 @@ def _decide(
         lle = None
     if lle is not None:
         if lle.value > th.lle_chaos_min and k > th.k_chaos_min:
-            return "chaotic", (*reasons, f"LLE {lle.value:.4g} > {th.lle_chaos_min} and K {k:.3f} > {th.k_chaos_min}")
+            return "chaotic", (
+                *reasons,
+                f"LLE {lle.value:.4g} > {th.lle_chaos_min} and K {k:.3f} > {th.k_chaos_min}",
+            )
         if abs(lle.value) < th.lle_qp_max and k < th.k_qp_max and dim_qp:
-            return "quasi_periodic", (*reasons, f"|LLE| {abs(lle.value):.2g} < {th.lle_qp_max}, K {k:.3f}, D2 {dim:.2f}")
+            return "quasi_periodic", (
+                *reasons,
+                f"|LLE| {abs(lle.value):.2g} < {th.lle_qp_max}, K {k:.3f}, D2 {dim:.2f}",
+            )
         return "uncertain", (*reasons, f"LLE {lle.value:.4g}, K {k:.3f}, D2 {dim:.2f} fit no rule")
     if k > th.k_chaos_min and dim > th.dim_chaos_min and broadband:
         return "chaotic", (*reasons, f"no exponent; K {k:.3f}, D2 {dim:.2f} > {th.dim_chaos_min}, broadband")
@@ -145,11 +153,18 @@ def classify_map(
     if n_transient < 0 or n_points < MIN_POINTS:
         raise ValueError(f"need n_transient >= 0 and n_points >= {MIN_POINTS}, got {n_transient}, {n_points}")
     points, logs = iterate_map(
-        f, x0, n_transient=n_transient, n_points=n_points, jacobian=jacobian,
-        rel_perturbation=rel_perturbation, seed=seed,
+        f,
+        x0,
+        n_transient=n_transient,
+        n_points=n_points,
+        jacobian=jacobian,
+        rel_perturbation=rel_perturbation,
+        seed=seed,
     )
     lle = lyapunov_from_log_stretch(logs, unit="iteration", max_drift=thresholds.lle_max_drift)
-    return classify_sequence(points, tol=tol, observable=observable, lle=lle, seed=seed, thresholds=thresholds)
+    return classify_sequence(
+        points, tol=tol, observable=observable, lle=lle, seed=seed, thresholds=thresholds
+    )
 
 
 def classify_flow(
@@ -176,17 +191,34 @@ def classify_flow(
     """
     if t_transient < 0 or n_section_points < MIN_POINTS:
         raise ValueError(
-            f"need t_transient >= 0 and n_section_points >= {MIN_POINTS}, got {t_transient}, {n_section_points}"
+            f"need t_transient >= 0 and n_section_points >= {MIN_POINTS},"
+            f" got {t_transient}, {n_section_points}"
         )
     ret = section_returns(
-        rhs, y0, section, t_transient=t_transient, n_returns=n_section_points, rtol=rtol, atol=atol,
-        max_return_time=max_return_time, rel_perturbation=rel_perturbation, seed=seed,
+        rhs,
+        y0,
+        section,
+        t_transient=t_transient,
+        n_returns=n_section_points,
+        rtol=rtol,
+        atol=atol,
+        max_return_time=max_return_time,
+        rel_perturbation=rel_perturbation,
+        seed=seed,
     )
-    lle = lyapunov_from_log_stretch(ret.log_stretch_section, unit="return", max_drift=thresholds.lle_max_drift)
+    lle = lyapunov_from_log_stretch(
+        ret.log_stretch_section, unit="return", max_drift=thresholds.lle_max_drift
+    )
     lle_flow = lyapunov_from_log_stretch(
         ret.log_stretch_flow, ret.return_times, unit="time", max_drift=thresholds.lle_max_drift
     )
     return classify_sequence(
-        ret.points, tol=tol, observable=observable, lle=lle, lle_flow=lle_flow,
-        mean_return_time=float(ret.return_times.mean()), seed=seed, thresholds=thresholds,
+        ret.points,
+        tol=tol,
+        observable=observable,
+        lle=lle,
+        lle_flow=lle_flow,
+        mean_return_time=float(ret.return_times.mean()),
+        seed=seed,
+        thresholds=thresholds,
     )

@@ -70,7 +70,8 @@ def _to_next_crossing(fun: Rhs, t: float, y: np.ndarray, g, n: int, first_step: 
         raise RuntimeError(f"section integration failed at t = {t:.6g}: {sol.message}")
     if sol.t_events[0].size == 0:
         raise ValueError(
-            f"no upward section crossing within max_return_time = {opts['max_return_time']:g} after t = {t:.6g}"
+            f"no upward section crossing within max_return_time = {opts['max_return_time']:g}"
+            f" after t = {t:.6g}"
             " (orbit may have settled on an equilibrium, or the section misses the attractor)"
         )
     steps = np.diff(sol.t)
@@ -141,7 +142,9 @@ def section_returns(
         t_new, Y, h = _to_next_crossing(triple, t, np.concatenate((y, y_flow, y_sec)), g, n, h, opts)
         y, y_flow, y_sec = Y[:n], Y[n : 2 * n], Y[2 * n :]
         log_flow[k], y_flow, dir_flow = renormalise(y, y_flow, d0, dir_flow)
-        log_sec[k], y_sec, dir_sec = renormalise(y, _onto_section(rhs, t_new, y_sec, g, 1e-3 * h), d0, dir_sec)
+        log_sec[k], y_sec, dir_sec = renormalise(
+            y, _onto_section(rhs, t_new, y_sec, g, 1e-3 * h), d0, dir_sec
+        )
         points[k] = y[list(section.components)]
         return_times[k] = t_new - t
         t = t_new

@@ -68,7 +68,9 @@ def detect_period(points: np.ndarray, tol: float, max_period: int) -> tuple[int 
     return None, best, "consistent" if agree else "inconsistent"
 
 
-def zero_one_test(phi: np.ndarray, *, tol: float = 0.0, n_c: int = 100, seed: int = 0) -> tuple[float, str | None]:
+def zero_one_test(
+    phi: np.ndarray, *, tol: float = 0.0, n_c: int = 100, seed: int = 0
+) -> tuple[float, str | None]:
     """Gottwald-Melbourne (2009) correlation 0-1 test: K ~ 0 regular, K ~ 1 chaotic.
 
     Returns (K, flag).  A constant observable (peak-to-peak <= tol) makes every D_c(n) vanish and K
@@ -101,19 +103,26 @@ def zero_one_test(phi: np.ndarray, *, tol: float = 0.0, n_c: int = 100, seed: in
 
 
 def correlation_dimension(
-    points: np.ndarray, *, tol: float = 0.0, max_points: int = 1500, mass_range: tuple[float, float] = (1e-3, 1e-1)
+    points: np.ndarray,
+    *,
+    tol: float = 0.0,
+    max_points: int = 1500,
+    mass_range: tuple[float, float] = (1e-3, 1e-1),
 ) -> float:
     """Grassberger-Procaccia correlation dimension: slope of log C(r) against log r.
 
     The fit range is set in correlation mass C (fraction of pairs closer than r), not in r, so it adapts
-    to any scale; radii at or below tol are unresolved and left out.  Returns 0.0 when fewer than three
-    resolved radii remain (a finite set of points within tolerance).  At most ``max_points`` evenly
-    spaced points are used, which keeps the pair count ~1e6.
+    to any scale.  Its lower end is raised to ~10 neighbours per point (C = 10/N, at most a quarter of
+    the upper end): below that C(r) reflects the sampling -- for a circle rotation the quantised
+    three-gap lattice, which biases the slope high (1.2-1.5 instead of 1 for N = 200-600).  Radii at or
+    below tol are unresolved and left out.  Returns 0.0 when fewer than three resolved radii remain (a
+    finite set of points within tolerance).  At most ``max_points`` evenly spaced points are used, which
+    keeps the pair count ~1e6.
     """
     n_pts = len(points)
     sample = points[np.linspace(0, n_pts - 1, min(n_pts, max_points)).astype(int)]
     dist = pdist(sample)
-    lo = max(mass_range[0], 20.0 / dist.size)
+    lo = min(max(mass_range[0], 10.0 / len(sample)), 0.25 * mass_range[1])
     mass = np.geomspace(lo, mass_range[1], 10)
     radius = np.quantile(dist, mass)
     keep = radius > tol
@@ -152,17 +161,19 @@ def spectral_evidence(phi: np.ndarray, max_denominator: int = 16) -> tuple[float
     return line_fraction, None
 
 
-def count_invariant_curves(points: np.ndarray, max_curves: int = 16, link_factor: float = 4.0) -> int | None:
+def count_invariant_curves(points: np.ndarray, max_curves: int = 16, neighbours: int = 10) -> int | None:
     """Number m of connected pieces of the point set that the orbit visits in a fixed cyclic order.
 
-    Pieces are the components of the graph linking points closer than link_factor x the median
-    nearest-neighbour distance.  For a quasi-periodic orbit (dimension ~ 1) m is the number of invariant
-    circles, e.g. 3 for "triple quasi-periodic".  None if the pieces are more than max_curves or are not
-    visited as a single m-cycle.
+    Pieces are the components of the graph linking points closer than the largest distance of any point
+    to its k-th nearest neighbour (k = ``neighbours``).  On an orbit of a circle rotation the gaps
+    between neighbours take at most three lengths whose ratio is bounded by the continued-fraction
+    partial quotients of the rotation number (three-gap theorem); a k-neighbour radius spans k gaps, so
+    one curve stays one piece unless a partial quotient exceeds ~k.  For a quasi-periodic orbit
+    (dimension ~ 1) m is the number of invariant circles, e.g. 3 for "triple quasi-periodic".  None if
+    the pieces are more than max_curves or are not visited as a single m-cycle.
     """
     tree = cKDTree(points)
-    nearest = tree.query(points, k=2)[0][:, 1]
-    radius = link_factor * float(np.median(nearest))
+    radius = float(np.max(tree.query(points, k=min(neighbours, len(points) - 1) + 1)[0][:, -1]))
     if radius == 0.0:
         return None
     pairs = tree.query_pairs(radius, output_type="ndarray")

@@ -22,8 +22,8 @@ DIM_QP_MAX = 1.3
 DIM_CHAOS_MIN = 1.0
 LLE_MAX_DRIFT = 0.2
 # Share of the sequence's power held by its strongest 5 % of frequency bins above which the spectrum is
-# called "discrete" (lines) rather than broadband.  Tuned on the known answers: discrete spectra hold
-# > 0.97, the chaotic cases of the test suite 0.15-0.6.
+# called "discrete" (lines) rather than broadband.  Set from the known answers: the tori of the test
+# suite hold > 0.999, its chaotic cases (logistic, Henon, Lorenz, Rossler, Ueda) 0.2-0.45.
 LINE_FRACTION_MAX = 0.9
 # Fewest points that make the 0-1 test (N/10 lags) and the block comparison meaningful.
 MIN_POINTS = 100
@@ -98,7 +98,9 @@ class RegimeResult:
         if self.regime not in REGIMES:
             raise ValueError(f"regime must be one of {REGIMES}, got {self.regime!r}")
         if self.impact_state is not None and self.impact_state not in IMPACT_STATES:
-            raise ValueError(f"impact_state must be one of {IMPACT_STATES} or None, got {self.impact_state!r}")
+            raise ValueError(
+                f"impact_state must be one of {IMPACT_STATES} or None, got {self.impact_state!r}"
+            )
 
     def with_impact_state(self, state: str) -> RegimeResult:
         """Copy with the gear's impact state filled in (see :func:`impact_state`)."""
