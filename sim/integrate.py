@@ -13,8 +13,11 @@ Shampine (1986), as in ``scipy.integrate.RK45``; the step-size controller follow
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -229,7 +232,33 @@ def make_dopri5(rhs: Callable, section: Callable) -> Callable:
             just_rejected = False
         return status, t, y, h, k, n_sec, n_acc, n_rej, n_rhs
 
+    _pin_cache_key(section_time, section)
+    _pin_cache_key(integrate, rhs, section)
     return integrate
+
+
+def _pin_cache_key(dispatcher, *captured) -> None:
+    """Key a closure's on-disk cache on what it captured, by name and source, so other processes find it.
+
+    numba keys a closure's cache entry on the pickled closure cells, and a pickled dispatcher carries a
+    per-process uuid, so every new process would recompile. The replacement key names the captured
+    functions and hashes the source files of their packages: editing the right-hand side (or anything beside
+    it that it inlines) invalidates the entry, which numba's own per-file check would miss.
+    """
+    fingerprint = hashlib.sha256(dispatcher.py_func.__code__.co_code)
+    for f in captured:
+        py = f.py_func
+        fingerprint.update(f"{py.__module__}.{py.__qualname__}".encode())
+        for source in sorted(Path(inspect.getfile(py)).parent.glob("*.py")):
+            fingerprint.update(source.read_bytes())
+    fingerprint.update(Path(__file__).read_bytes())
+    digest = fingerprint.hexdigest()
+    cache = dispatcher._cache
+
+    def index_key(sig, codegen):
+        return (sig, codegen.magic_tuple(), (digest,))
+
+    cache._index_key = index_key
 
 
 @dataclass(frozen=True)

@@ -124,11 +124,14 @@ D_TORQUE_E, D_I_SD, D_I_SQ, D_I_RD, D_I_RQ = 0, 1, 2, 3, 4
 D_P_IN, D_P_COPPER, D_P_MOTOR_FRICTION, D_P_SHAFT_DAMPING, D_P_MESH_DAMPING = 5, 6, 7, 8, 9
 D_P_BEARING_DRAG, D_P_TOOTH_FRICTION, D_P_LOAD, D_E_KINETIC, D_E_ELASTIC, D_E_MAGNETIC = 10, 11, 12, 13, 14, 15
 D_SCALARS = 16
-D_BLOCKS = ("force_sp_n", "force_rp_n", "deflection_sp_m", "deflection_rp_m")
+D_BLOCKS = ("force_sp_n", "force_rp_n", "deflection_sp_m", "deflection_rp_m", "deflection_rate_sp_m_s",
+            "deflection_rate_rp_m_s")
 
 
-def n_diagnostics(n_planets: int) -> int:
-    return D_SCALARS + len(D_BLOCKS) * n_planets
+def diagnostic_blocks(diag: np.ndarray, n_planets: int) -> dict[str, np.ndarray]:
+    """The per-planet blocks of diagnostic rows, by name (each of shape (rows, N))."""
+    return {name: diag[:, D_SCALARS + k * n_planets: D_SCALARS + (k + 1) * n_planets]
+            for k, name in enumerate(D_BLOCKS)}
 
 
 @njit(cache=True, inline="always")
@@ -218,6 +221,8 @@ def _mechanics(y, p, dydt, diag):
             diag[D_SCALARS + n + i] = force_rp
             diag[D_SCALARS + 2 * n + i] = d
             diag[D_SCALARS + 3 * n + i] = d_r
+            diag[D_SCALARS + 4 * n + i] = d_dot
+            diag[D_SCALARS + 5 * n + i] = d_dot_r
     dydt[4] = wm - ws
     dydt[5] = ws
     dydt[6 + n] = du_sr
@@ -260,7 +265,7 @@ def sun_mesh_cycles(y, p):
 @njit(cache=True)
 def diagnostics(ys, p):
     """Diagnostic rows (see the D_* constants) for each state row of ``ys``."""
-    out = np.empty((ys.shape[0], D_SCALARS + 4 * p.n_planets))
+    out = np.empty((ys.shape[0], D_SCALARS + len(D_BLOCKS) * p.n_planets))
     scratch = np.empty(ys.shape[1])
     for r in range(ys.shape[0]):
         _mechanics(ys[r], p, scratch, out[r])

@@ -12,13 +12,12 @@ from sim.backlash import half_backlash
 from sim.integrate import STATUS_MESSAGES, Trajectory, make_dopri5, solve
 from sim.mesh import base_radii_m, ring_planet_geometry, sun_planet_geometry
 from sim.model import (
-    D_BLOCKS,
     D_I_SD,
     D_I_SQ,
-    D_SCALARS,
     D_TORQUE_E,
     Index,
     System,
+    diagnostic_blocks,
     diagnostics,
     rhs,
     sun_mesh_cycles,
@@ -250,7 +249,12 @@ class SolverOptions:
 
 
 def tolerances(model: Model, rtol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per-component (rtol, atol): atol = rtol × a characteristic scale; the growing sun angle gets no rtol."""
+    """Per-component (rtol, atol): atol = rtol × a characteristic scale of what matters in each component.
+
+    The sun angle and the speeds get no relative part: the sun angle grows without bound, and a speed's error
+    matters against the mesh's vibration velocity (b_c ω_mesh / r_b, about 1 % of the running speed), not against
+    the running speed itself — an error of rtol × ω would drift the mesh phase by far more than rtol.
+    """
     p, ix = model.system, model.index
     b_c = model.preset.gear.length_scale_m
     w_ref = model.preset.gear.reference_speed_rpm * TWO_PI_PER_MIN
@@ -260,9 +264,10 @@ def tolerances(model: Model, rtol: float) -> tuple[np.ndarray, np.ndarray]:
     scale[ix.theta_sun] = b_c / p.rb_s
     scale[ix.u_sp] = b_c
     scale[ix.u_sr] = b_c
-    scale[ix.w_motor:] = 1e-3 * w_ref
+    scale[ix.w_motor:] = b_c * p.z_s * w_ref / p.rb_p
     r = np.full(model.y0.size, rtol)
     r[ix.theta_sun] = 0.0
+    r[ix.w_motor:] = 0.0
     return r, rtol * scale
 
 
@@ -281,10 +286,13 @@ class SimulationResult:
     speed_sun_rad_s: np.ndarray
     deflection_sp_m: np.ndarray
     deflection_rp_m: np.ndarray
+    deflection_rate_sp_m_s: np.ndarray
     load_share: np.ndarray
     out_of_contact_fraction: dict
     section_t_s: np.ndarray
     section_states: np.ndarray
+    section_deflection_sp_m: np.ndarray
+    section_deflection_rate_sp_m_s: np.ndarray
     fs_hz: float
     stats: dict
     events: tuple[dict, ...] = field(default_factory=tuple)
@@ -347,7 +355,7 @@ def simulate(
 
 def _assemble(model: Model, traj: Trajectory, fs: float, events: list[dict]) -> SimulationResult:
     p, ix, n = model.system, model.index, model.system.n_planets
-    diag = diagnostics(traj.y, p) if traj.y.shape[0] else np.empty((0, D_SCALARS + 4 * n))
+    diag = diagnostics(traj.y, p)
     theta_e = p.w_e * traj.t_s
     i_alpha_beta = (diag[:, D_I_SD] + 1j * diag[:, D_I_SQ]) * np.exp(1j * theta_e)
     i_abc = _abc(i_alpha_beta)
@@ -355,7 +363,8 @@ def _assemble(model: Model, traj: Trajectory, fs: float, events: list[dict]) -> 
     v_ll = v_abc - np.roll(v_abc, -1, axis=1)  # v_ab, v_bc, v_ca
     n_whole = int(np.floor(traj.t_s.size / fs * p.w_e / TWO_PI) * fs * TWO_PI / p.w_e)
     rms = float(np.sqrt(np.mean(i_abc[:n_whole] ** 2))) if n_whole > 0 else float("nan")
-    blocks = {name: diag[:, D_SCALARS + k * n: D_SCALARS + (k + 1) * n] for k, name in enumerate(D_BLOCKS)}
+    blocks = diagnostic_blocks(diag, n)
+    section_blocks = diagnostic_blocks(diagnostics(traj.section_y, p), n)
     d_sp, d_rp = blocks["deflection_sp_m"], blocks["deflection_rp_m"]
     mean_force = np.mean(blocks["force_sp_n"], axis=0) if d_sp.shape[0] else np.full(n, np.nan)
     share = mean_force / np.sum(mean_force) if np.sum(mean_force) > 0 else np.full(n, np.nan)
@@ -378,8 +387,11 @@ def _assemble(model: Model, traj: Trajectory, fs: float, events: list[dict]) -> 
     return SimulationResult(
         model=model, t_s=traj.t_s, states=traj.y, i_abc_a=i_abc, v_ll_v=v_ll, stator_rms_a=rms,
         torque_e_nm=diag[:, D_TORQUE_E], speed_motor_rpm=traj.y[:, ix.w_motor] / TWO_PI_PER_MIN,
-        speed_sun_rad_s=traj.y[:, ix.w_sun], deflection_sp_m=d_sp, deflection_rp_m=d_rp, load_share=share,
+        speed_sun_rad_s=traj.y[:, ix.w_sun], deflection_sp_m=d_sp, deflection_rp_m=d_rp,
+        deflection_rate_sp_m_s=blocks["deflection_rate_sp_m_s"], load_share=share,
         out_of_contact_fraction=out_of_contact, section_t_s=traj.section_t_s, section_states=traj.section_y,
+        section_deflection_sp_m=section_blocks["deflection_sp_m"],
+        section_deflection_rate_sp_m_s=section_blocks["deflection_rate_sp_m_s"],
         fs_hz=fs, stats=stats, events=tuple(events),
     )
 
@@ -388,3 +400,22 @@ def _abc(alpha_beta: np.ndarray) -> np.ndarray:
     """Inverse amplitude-invariant Clarke transform of a complex space-vector series to (n, 3) phases."""
     a = np.exp(-2j * np.pi / 3)
     return np.stack([np.real(alpha_beta), np.real(alpha_beta * a), np.real(alpha_beta * a.conjugate())], axis=1)
+
+
+def summary(result: SimulationResult) -> dict:
+    """Scalar figures of a run, for ``meta.json`` and the CLI's report."""
+    m = result.model
+    w_sync_rpm = mot.synchronous_speed_rad_s(m.preset.motor) / TWO_PI_PER_MIN
+    speed = float(np.mean(result.speed_motor_rpm)) if result.t_s.size else float("nan")
+    torque = float(np.mean(result.torque_e_nm)) if result.t_s.size else float("nan")
+    f_mesh = m.preset.gear.sun_teeth * float(np.mean(result.speed_sun_rad_s)) / TWO_PI if result.t_s.size else None
+    return {
+        "stator_rms_a": result.stator_rms_a,
+        "torque_e_mean_nm": torque,
+        "speed_motor_mean_rpm": speed,
+        "slip_mean": 1 - speed / w_sync_rpm,
+        "mesh_frequency_hz": f_mesh,
+        "load_share": result.load_share.tolist(),
+        "out_of_contact_fraction": result.out_of_contact_fraction,
+        "section_points": int(result.section_t_s.size),
+    }

@@ -1,0 +1,86 @@
+"""Figures: the paper's four panels (phase, time, spectrum, Poincaré) plus the stator-current spectrum.
+
+Headless: the Agg backend is selected here, before pyplot is imported. ``REGIME_COLORS`` is the project's one
+colour per regime (Okabe–Ito, colour-blind safe); every figure that colours by regime uses it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sim.simulate import SimulationResult, summary  # noqa: E402
+from sim.spectrum import spectrum_db  # noqa: E402
+
+REGIME_COLORS = {
+    "periodic": "#0072B2",
+    "quasi_periodic": "#E69F00",
+    "chaotic": "#D55E00",
+    "uncertain": "#999999",
+    "unknown": "#000000",
+}
+
+
+def four_panel(result: SimulationResult, path: Path, *, planet: int | None = None,
+               mesh_periods_shown: int = 30) -> Path:
+    """Write the run's figure: δ_sp/b_c phase diagram, time history, spectrum and Poincaré section, i_a spectrum.
+
+    ``planet`` (0-based) defaults to the most loaded one, so a floating planet does not hide the dynamics.
+    """
+    if planet is None:
+        planet = int(np.nanargmax(result.load_share)) if np.any(np.isfinite(result.load_share)) else 0
+    b_c = result.model.preset.gear.length_scale_m
+    s = summary(result)
+    f_mesh = s["mesh_frequency_hz"] or 1.0
+    w_mesh = 2 * np.pi * f_mesh
+    x = result.deflection_sp_m[:, planet] / b_c
+    v = result.deflection_rate_sp_m_s[:, planet] / (b_c * w_mesh)
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8.5), constrained_layout=True)
+    ax = axes[0, 0]
+    ax.plot(x, v, lw=0.3, color="0.2")
+    ax.set(xlabel=rf"$\delta_{{sp{planet + 1}}}/b_c$", ylabel=r"$\dot\delta_{sp}/(b_c\,\omega_m)$",
+           title="Phase diagram")
+    ax = axes[0, 1]
+    n_show = min(x.size, int(mesh_periods_shown * result.fs_hz / f_mesh))
+    ax.plot(result.t_s[-n_show:], x[-n_show:], lw=0.6)
+    ax.axhline(result.model.system.b_sp / b_c, color="0.5", ls=":", lw=0.8)
+    ax.axhline(-result.model.system.b_sp / b_c, color="0.5", ls=":", lw=0.8)
+    ax.set(xlabel="t (s)", ylabel=r"$\delta_{sp}/b_c$", title=f"Time domain (last {mesh_periods_shown} mesh periods)")
+    ax = axes[0, 2]
+    f, db = spectrum_db(x - np.mean(x), result.fs_hz)
+    ax.plot(f / f_mesh, db, lw=0.5)
+    ax.set(xlim=(0, 4), ylim=(max(db.min(), -160), 5), xlabel=r"$f/f_m$", ylabel="dB re largest line",
+           title=f"Spectrum of δ_sp (f_m = {f_mesh:.1f} Hz)")
+    ax = axes[1, 0]
+    ax.plot(result.section_deflection_sp_m[:, planet] / b_c,
+            result.section_deflection_rate_sp_m_s[:, planet] / (b_c * w_mesh), ".", ms=2, color="k")
+    ax.set(xlabel=r"$\delta_{sp}/b_c$", ylabel=r"$\dot\delta_{sp}/(b_c\,\omega_m)$",
+           title=f"Poincaré section, planet {planet + 1} (Z_s θ_s = 2πk, {s['section_points']} points)")
+    ax = axes[1, 1]
+    f, db = spectrum_db(result.i_abc_a[:, 0], result.fs_hz)
+    span = result.t_s.size / result.fs_hz
+    ax.plot(f, db, lw=0.5)
+    ax.set(xlim=(0, min(result.fs_hz / 2, 3 * f_mesh)), ylim=(max(db.min(), -200), 5),
+           xlabel=f"f (Hz)   [Hann, one {span:.2f} s window, Δf = {1 / span:.2f} Hz]",
+           ylabel="dB re fundamental", title="Stator current i_a spectrum")
+    ax = axes[1, 2]
+    ax.axis("off")
+    op = result.model.op
+    lines = [f"preset {result.model.preset.name} v{result.model.preset.version}",
+             f"voltage {op.voltage_v:g} V, ΔT {op.temperature_rise_c:g} °C, wear {op.wear_um:g} µm",
+             f"ζ {op.damping_ratio:g}, ε {op.stiffness_variation:g}, e {op.error_amplitude:g} b_c, "
+             f"μ {op.friction_coefficient:g}",
+             f"I_1 (RMS) {s['stator_rms_a']:.3f} A, T_e {s['torque_e_mean_nm']:.2f} N m",
+             f"speed {s['speed_motor_mean_rpm']:.1f} rpm, slip {s['slip_mean']:.4f}",
+             "load share " + ", ".join(f"{x:.2f}" for x in s["load_share"]),
+             f"events: {', '.join(e['kind'] for e in result.events) or 'none'}"]
+    ax.text(0, 1, "\n".join(lines), va="top", family="monospace", fontsize=9)
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,54 @@
+"""Parameter validation and presets."""
+
+import pytest
+
+from sim.params import GearParams, MotorParams, OperatingPoint, ParameterError
+from sim.presets import PRESETS, get_preset
+
+
+@pytest.mark.parametrize(
+    ("cls", "kwargs", "field", "allowed"),
+    [
+        (OperatingPoint, {"wear_um": -1.0}, "wear_um", "[0.0, 1000.0]"),
+        (OperatingPoint, {"damping_ratio": float("nan")}, "damping_ratio", "[0.0, 2.0]"),
+        (OperatingPoint, {"voltage_v": 0.0}, "voltage_v", "(0.0, 20000.0]"),
+        (OperatingPoint, {"stiffness_variation": 1.5}, "stiffness_variation", "[0.0, 0.99]"),
+        (MotorParams, {"stator_resistance_ohm": 0.0}, "stator_resistance_ohm", "(0.0, 1000.0]"),
+        (GearParams, {"planets": 0}, "planets", "[1, 12]"),
+        (GearParams, {"mesh_frequency_ratio": -1.0}, "mesh_frequency_ratio", "(0.0, 20.0]"),
+    ],
+)
+def test_invalid_parameter_names_field_value_and_range(cls, kwargs, field, allowed):
+    with pytest.raises(ParameterError) as err:
+        cls(**kwargs)
+    msg = str(err.value)
+    assert f"{cls.__name__}.{field}" in msg and allowed in msg and repr(next(iter(kwargs.values()))) in msg
+
+
+def test_exactly_one_load_reading():
+    with pytest.raises(ParameterError, match="exactly one of"):
+        OperatingPoint(current_a=10.0, load_torque_nm=40.0)
+    with pytest.raises(ParameterError, match="got none"):
+        OperatingPoint(current_a=None)
+    assert OperatingPoint(current_a=None, stator_current_a=12.0).stator_current_a == 12.0
+
+
+def test_gear_consistency_checks():
+    with pytest.raises(ParameterError, match="ring_teeth = 70 must equal"):
+        GearParams(sun_teeth=28, planet_teeth=20, ring_teeth=70)
+    with pytest.raises(ParameterError, match="divisible"):
+        GearParams(planets=5)
+    with pytest.raises(ParameterError, match="mesh_phasing"):
+        GearParams(mesh_phasing="random")
+
+
+def test_presets_hash_is_stable_and_distinct():
+    paper, steel = get_preset("paper"), get_preset("steel")
+    assert paper.sha256 == get_preset("paper").sha256
+    assert paper.sha256 != steel.sha256
+    assert set(PRESETS) == {"paper", "steel"}
+    # The in-phase planets of decision 9: Z_s/N and Z_r/N integers.
+    g = paper.gear
+    assert g.sun_teeth % g.planets == 0 and g.ring_teeth % g.planets == 0
+    with pytest.raises(ParameterError, match="unknown preset 'nope'"):
+        get_preset("nope")
