@@ -47,9 +47,16 @@ def _decide(
     lle: LyapunovEstimate | None,
     th: Thresholds,
 ) -> tuple[str, tuple[str, ...]]:
-    """The binding project rule; returns (regime, reasons)."""
+    """The binding project rule; returns (regime, reasons).
+
+    A record that is recurrent but drifting, or periodic only in its last block, has not reached its
+    attractor: "uncertain" whatever K says.  Non-periodic blocks of different extent ("inconsistent") are
+    only reported -- intermittent chaos shows that at finite N.
+    """
     if period is not None:
         return "periodic", (f"recurrent within tol with n = {period}, first and last blocks agree",)
+    if verdict in ("drift", "settling"):
+        return "uncertain", (f"block comparison: {verdict}; not stationary, lengthen the transient",)
     reasons = []
     if verdict != "consistent":
         reasons.append(f"block comparison: {verdict}")
@@ -97,6 +104,8 @@ def classify_sequence(
     p = _as_points(points)
     if not 0 <= observable < p.shape[1]:
         raise ValueError(f"observable index {observable} out of range for {p.shape[1]} components")
+    if lle is not None and lle.unit == "time":
+        raise ValueError("lle must be per iteration or per section return (the thresholds are); got per time")
     tol = default_tol(p) if tol is None else float(tol)
     if not tol > 0:
         raise ValueError(f"tol must be > 0, got {tol}")

@@ -112,6 +112,8 @@ def section_returns(
     """
     y = np.asarray(y0, dtype=float).ravel().copy()
     n = y.size
+    if not section.components or not all(0 <= i < n for i in section.components):
+        raise ValueError(f"section components {section.components} must be non-empty indices into {n} states")
     g = section.function
     opts = {"rtol": rtol, "atol": atol, "max_return_time": max_return_time}
 

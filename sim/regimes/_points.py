@@ -78,8 +78,10 @@ def zero_one_test(
     "undefined", K = 0.  M_c(n) is evaluated for all n <= N/10 at once through an FFT autocorrelation of
     z_c = p_c + i q_c (cost O(N log N) per c instead of O(N^2/10)).
     """
-    phi = np.asarray(phi, dtype=float)
+    phi = np.asarray(phi, dtype=float).ravel()
     n_pts = phi.size
+    if n_pts < 20 or not np.all(np.isfinite(phi)):
+        raise ValueError(f"0-1 test needs >= 20 finite samples (N/10 lags), got {n_pts}")
     if np.ptp(phi) <= tol:
         return 0.0, "constant_observable"
     c = np.random.default_rng(seed).uniform(np.pi / 5, 4 * np.pi / 5, n_c)

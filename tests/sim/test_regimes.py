@@ -209,7 +209,7 @@ def test_slow_drift_is_not_periodic() -> None:
     res = classify_sequence(points, tol=tol)
     assert res.block_verdict == "drift"
     assert res.period is None
-    assert res.regime != "periodic"
+    assert res.regime == "uncertain"
 
 
 def test_chaotic_transient_then_cycle_is_not_periodic() -> None:
@@ -399,3 +399,15 @@ def test_other_input_errors() -> None:
         )
     with pytest.raises(ValueError, match="at least 2"):
         lyapunov_from_log_stretch(np.array([0.1]))
+    with pytest.raises(ValueError, match="per time"):
+        classify_sequence(np.linspace(0, 1, 200), lle=lyapunov_from_log_stretch(np.ones(10), unit="time"))
+    with pytest.raises(ValueError, match="0-1 test needs"):
+        zero_one_test(np.ones(5))
+    with pytest.raises(ValueError, match="section components"):
+        classify_flow(
+            lorenz,
+            [1.0, 1.0, 20.0],
+            Section(lambda y: y[2] - 27.0, (0, 3)),
+            t_transient=0.0,
+            n_section_points=100,
+        )
