@@ -245,6 +245,8 @@ def _pin_cache_key(dispatcher, *captured) -> None:
     functions and hashes the source files of their packages: editing the right-hand side (or anything beside
     it that it inlines) invalidates the entry, which numba's own per-file check would miss.
     """
+    if not hasattr(dispatcher, "_cache"):  # NUMBA_DISABLE_JIT: plain Python, nothing to cache
+        return
     fingerprint = hashlib.sha256(dispatcher.py_func.__code__.co_code)
     for f in captured:
         py = f.py_func

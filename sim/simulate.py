@@ -369,10 +369,10 @@ def _assemble(model: Model, traj: Trajectory, fs: float, events: list[dict]) -> 
     mean_force = np.mean(blocks["force_sp_n"], axis=0) if d_sp.shape[0] else np.full(n, np.nan)
     share = mean_force / np.sum(mean_force) if np.sum(mean_force) > 0 else np.full(n, np.nan)
     out_of_contact = {
-        "sun_planet": np.mean(np.abs(d_sp) <= p.b_sp, axis=0).tolist(),
-        "ring_planet": np.mean(np.abs(d_rp) <= p.b_rp, axis=0).tolist(),
-        "sun_planet_back_contact": np.mean(d_sp < -p.b_sp, axis=0).tolist(),
-        "ring_planet_back_contact": np.mean(d_rp < -p.b_rp, axis=0).tolist(),
+        "sun_planet": _fraction(np.abs(d_sp) <= p.b_sp),
+        "ring_planet": _fraction(np.abs(d_rp) <= p.b_rp),
+        "sun_planet_back_contact": _fraction(d_sp < -p.b_sp),
+        "ring_planet_back_contact": _fraction(d_rp < -p.b_rp),
     }
     for i, s in enumerate(share):
         if np.isfinite(s) and s < UNLOADED_SHARE / n:
@@ -394,6 +394,11 @@ def _assemble(model: Model, traj: Trajectory, fs: float, events: list[dict]) -> 
         section_deflection_rate_sp_m_s=section_blocks["deflection_rate_sp_m_s"],
         fs_hz=fs, stats=stats, events=tuple(events),
     )
+
+
+def _fraction(mask: np.ndarray) -> list[float]:
+    """Per-column fraction of True rows (NaN for no rows)."""
+    return (mask.mean(axis=0) if mask.shape[0] else np.full(mask.shape[1], np.nan)).tolist()
 
 
 def _abc(alpha_beta: np.ndarray) -> np.ndarray:
