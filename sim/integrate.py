@@ -75,7 +75,7 @@ def make_dopri5(rhs: Callable, section: Callable) -> Callable:
     """Return a compiled integrator specialised to ``rhs`` and ``section`` (see module docstring).
 
     The returned function ``integrate(y0, t0, t1, p, rtol, atol, h, h_max, fixed_step, ts0, dt_s, k0, y_out,
-    t_sec_from, sec_t, sec_y, n_sec0)`` advances from ``t0`` to ``t1`` and returns
+    t_sec_from, sec_t, sec_y, n_sec0, stop_when_full)`` advances from ``t0`` to ``t1`` and returns
     ``(status, t, y, h, k, n_sec, n_accepted, n_rejected, n_rhs)``:
 
     - ``rtol``/``atol`` are per-component arrays; ``h`` the first trial step; ``h_max`` the largest step;
@@ -83,7 +83,8 @@ def make_dopri5(rhs: Callable, section: Callable) -> Callable:
     - samples: row ``k`` of ``y_out`` holds y(ts0 + k dt_s); rows from ``k0`` on are filled while their time
       lies in [t0, t1]; the next unfilled row is returned, so the call can be chained chunk by chunk.
     - section events after ``t_sec_from`` are appended to ``sec_t``/``sec_y`` from index ``n_sec0``
-      (events past the buffer's capacity are counted but not stored).
+      (events past the buffer's capacity are counted but not stored); with ``stop_when_full`` the run instead
+      stops on the event that fills the buffer, returning that event's time and state (a return map).
     """
 
     @njit(cache=True)
@@ -113,7 +114,7 @@ def make_dopri5(rhs: Callable, section: Callable) -> Callable:
 
     @njit(cache=True)
     def integrate(y0, t0, t1, p, rtol, atol, h, h_max, fixed_step, ts0, dt_s, k0, y_out,
-                  t_sec_from, sec_t, sec_y, n_sec0):
+                  t_sec_from, sec_t, sec_y, n_sec0, stop_when_full):
         n = y0.size
         K = np.empty((7, n))
         y = y0.copy()
@@ -215,6 +216,8 @@ def make_dopri5(rhs: Callable, section: Callable) -> Callable:
                             _dense(y, K, h, x, work)
                             sec_y[n_sec, :] = work
                         n_sec += 1
+                        if stop_when_full and n_sec >= cap:
+                            return status, te, work.copy(), h, k, n_sec, n_acc + 1, n_rej, n_rhs
                     level += 1.0
             s_old = s_new
             y[:] = y_new
@@ -335,7 +338,7 @@ def solve(
             t_stop = t1
         status, t, y, h, k, n_sec, a, r, f = integrate(
             y, t, t_stop, p, rtol, atol, h, h_max, fixed_step, ts0, sample_dt, k, y_out,
-            t_sec_from, sec_t, sec_y, n_sec,
+            t_sec_from, sec_t, sec_y, n_sec, False,
         )
         n_acc, n_rej, n_rhs = n_acc + a, n_rej + r, n_rhs + f
         if status != STATUS_OK:

@@ -1,0 +1,161 @@
+"""Ground-truth regime labels of simulated gear runs: section points, the section-map exponent, the labeller.
+
+The section is the sun mesh phase Z_s θ_s = 2πk (one point per mesh cycle, angle based, so it stays right when
+the speed fluctuates). The exponent is decision 11's section-map exponent: a twin trajectory, each of the two
+sampled at its own crossing of the section, separated in the angle-free state (everything but θ_s, scaled by
+the solver's characteristic scales), renormalised every return (Benettin). Periodic orbits then read negative,
+quasi-periodic ≈ 0 and chaos > 0 per mesh cycle — unlike a flow exponent, which reads 0 on any limit cycle of
+this autonomous system.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.integrate import STATUS_OK
+from sim.params import OperatingPoint, ParameterError, Preset
+from sim.regimes import LyapunovEstimate, RegimeResult, classify_sequence, impact_state, lyapunov_from_log_stretch
+from sim.simulate import Model, SimulationResult, SolverOptions, build, integrate_gear, simulate, tolerances
+
+
+@dataclass(frozen=True)
+class LabelOptions:
+    """Run lengths and labeller settings (MODEL.md 6: ≥ 0.5 s + 500 mesh periods discarded, ≥ 2000 points).
+
+    ``tolerance_bc`` is the clustering tolerance in units of b_c (decision 13); ``lyapunov_returns`` = 0 skips
+    the exponent (the labeller then decides from the points alone).
+
+    The twin's separation (``perturbation``, in the solver's scaled units: 1e-4 is 1 nm of mesh deflection)
+    must stand well above the solver's noise at the dead-zone kinks, which differs between the two
+    trajectories' step sequences: measured on a stable period-2 point (ζ 0.15, wear 15 µm, 500 returns) the
+    exponent read +1.53 at (1e-6, rtol 1e-8), +0.42 at (1e-5, 1e-8), −0.011 at (1e-5 … 1e-3, rtol 1e-10); on a
+    chaotic point (20 A) 0.353–0.355 for 1e-5 … 1e-3 at rtol 1e-10 — linear, and noise-free.
+    """
+
+    transient_s: float = 0.5
+    transient_mesh_periods: int = 500
+    section_points: int = 2000
+    lyapunov_returns: int = 2000
+    perturbation: float = 1e-4
+    lyapunov_rtol: float = 1e-10
+    tolerance_bc: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if self.transient_s < 0 or self.transient_mesh_periods < 0:
+            raise ParameterError("LabelOptions: transient_s and transient_mesh_periods must be >= 0")
+        if self.section_points < 50:
+            raise ParameterError(f"LabelOptions.section_points = {self.section_points} must be >= 50")
+        if self.lyapunov_returns != 0 and self.lyapunov_returns < 10:
+            raise ParameterError(f"LabelOptions.lyapunov_returns = {self.lyapunov_returns} must be 0 or >= 10")
+        if not 0 < self.perturbation < 1e-2 or not self.tolerance_bc > 0 or not 1e-13 <= self.lyapunov_rtol <= 1e-4:
+            raise ParameterError("LabelOptions: perturbation must be in (0, 0.01), tolerance_bc > 0, "
+                                 "lyapunov_rtol in [1e-13, 1e-4]")
+
+
+#: Labelling runs integrate more tightly than a plain simulation: at rtol 1e-6 the dead-zone kinks jitter the
+#: section points by ~1e-3 b_c — the clustering tolerance — and a clean period-2 fails the recurrence test; at
+#: 1e-8 the jitter is ~7e-5 b_c (measured on the ζ = 0.15, wear 15 µm point) for a similar wall time.
+LABEL_SOLVER = SolverOptions(rtol=1e-8)
+
+
+@dataclass(frozen=True)
+class LabelledRun:
+    result: SimulationResult
+    regime: RegimeResult
+    observed_planet: int
+
+    def to_dict(self) -> dict:
+        return {**self.regime.to_dict(), "observed_planet": self.observed_planet + 1}
+
+
+def _section_scale(model: Model) -> np.ndarray:
+    """Characteristic scale per state component (the solver's), with the cyclic sun angle left out (0)."""
+    rtol = 1e-6
+    _, atol = tolerances(model, rtol)
+    scale = atol / rtol
+    scale[model.index.theta_sun] = np.inf
+    return scale
+
+
+def section_map_lyapunov(model: Model, y_section: np.ndarray, n_returns: int, *, perturbation: float = 1e-4,
+                         rtol: float = 1e-10, max_step_per_mesh: float = 40.0, seed: int = 0) -> LyapunovEstimate:
+    """Largest exponent of the return map, per mesh cycle, from a state on the section (see module docstring)."""
+    scale = _section_scale(model)
+    keep = np.isfinite(scale)
+    r, a = tolerances(model, rtol)
+    h_max = model.mesh_period_s / max_step_per_mesh
+    rng = np.random.default_rng(seed)
+    direction = np.zeros_like(y_section)
+    direction[keep] = rng.standard_normal(keep.sum())
+    direction /= np.linalg.norm(direction[keep])
+    sec_t, sec_y = np.empty(1), np.empty((1, y_section.size))
+    no_samples = np.empty((0, y_section.size))
+    skip = 0.25 * model.mesh_period_s  # a start on the section is not a return
+
+    def next_return(y: np.ndarray) -> np.ndarray:
+        status, _, y_next, *_ = integrate_gear(y, 0.0, 10.0 * model.mesh_period_s, model.system, r, a,
+                                               h_max / 4, h_max, 0.0, 0.0, 1.0, 0, no_samples, skip, sec_t, sec_y,
+                                               0, True)
+        if status != STATUS_OK:
+            raise FloatingPointError("the solver failed while estimating the Lyapunov exponent")
+        return y_next
+
+    a_state = y_section.copy()
+    b_state = a_state + perturbation * direction * np.where(keep, scale, 0.0)
+    logs = np.empty(n_returns)
+    for k in range(n_returns):
+        a_state, b_state = next_return(a_state), next_return(b_state)
+        sep = np.where(keep, (b_state - a_state) / scale, 0.0)
+        dist = float(np.linalg.norm(sep))
+        floor = 1e-15
+        if dist > floor:
+            direction = sep / dist
+        logs[k] = np.log(max(dist, floor) / perturbation)
+        b_state = a_state + perturbation * direction * np.where(keep, scale, 0.0)
+        b_state[model.index.theta_sun] = a_state[model.index.theta_sun]
+    return lyapunov_from_log_stretch(logs, 1.0, unit="return")
+
+
+def section_points(result: SimulationResult) -> np.ndarray:
+    """Per section point: every planet's δ_sp / b_c and δ̇_sp / (b_c ω_mesh), shape (n, 2N)."""
+    m = result.model
+    b_c = m.preset.gear.length_scale_m
+    w_mesh = m.preset.gear.sun_teeth * float(np.mean(result.speed_sun_rad_s))
+    return np.hstack([result.section_deflection_sp_m / b_c, result.section_deflection_rate_sp_m_s / (b_c * w_mesh)])
+
+
+def label_run(
+    preset: Preset | str = "paper",
+    op: OperatingPoint | None = None,
+    *,
+    options: LabelOptions | None = None,
+    solver: SolverOptions | None = None,
+    seed: int = 0,
+    y0: np.ndarray | None = None,
+) -> LabelledRun:
+    """Simulate past the transient, record the section, estimate the exponent and label the regime.
+
+    The 0–1 test and the spectrum read the most loaded planet's δ_sp (a floating planet would say little);
+    the impact state is that planet's too.
+    """
+    op = OperatingPoint() if op is None else op
+    options = LabelOptions() if options is None else options
+    solver = LABEL_SOLVER if solver is None else solver
+    period = build(preset, op, seed=seed).mesh_period_s
+    transient = options.transient_s + options.transient_mesh_periods * period
+    duration = (options.section_points + 2) * period * 1.05  # margin for the speed's droop under load
+    result = simulate(preset, op, duration_s=duration, transient_s=transient, seed=seed, options=solver, y0=y0)
+    if not result.ok or result.section_t_s.size < options.section_points:
+        raise FloatingPointError(f"run ended early ({result.stats['status']}); no label")
+    pts = section_points(result)[: options.section_points]
+    planet = int(np.nanargmax(result.load_share)) if np.any(np.isfinite(result.load_share)) else 0
+    lle = None
+    if options.lyapunov_returns:
+        lle = section_map_lyapunov(result.model, result.section_states[-1], options.lyapunov_returns,
+                                   perturbation=options.perturbation, rtol=options.lyapunov_rtol,
+                                   max_step_per_mesh=solver.max_step_per_mesh, seed=seed)
+    regime = classify_sequence(pts, tol=options.tolerance_bc, observable=planet, lle=lle, seed=seed)
+    state = impact_state(result.deflection_sp_m[:, planet], result.model.system.b_sp)
+    return LabelledRun(result, regime.with_impact_state(state), planet)

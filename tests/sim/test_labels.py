@@ -1,0 +1,40 @@
+"""Ground-truth labels of gear runs: the section-map exponent's sign and the labeller's verdict."""
+
+import numpy as np
+import pytest
+
+from sim.labels import LabelOptions, label_run, section_map_lyapunov
+from sim.params import OperatingPoint, ParameterError
+
+SHORT = LabelOptions(section_points=1000, lyapunov_returns=1000)
+
+
+def test_stable_period_two_reads_periodic_with_a_negative_exponent():
+    lr = label_run("paper", OperatingPoint(damping_ratio=0.15, wear_um=15.0), options=SHORT)
+    assert lr.regime.regime == "periodic" and lr.regime.period == 2
+    assert lr.regime.lle.value < -0.003 and lr.regime.lle.converged
+    assert lr.regime.impact_state == "single_sided"
+    assert lr.to_dict()["observed_planet"] in (1, 2, 3, 4)
+
+
+def test_chaotic_point_reads_chaotic_with_a_positive_exponent():
+    lr = label_run("paper", OperatingPoint(wear_um=40.0), options=SHORT)
+    assert lr.regime.regime == "chaotic"
+    assert lr.regime.lle.value > 0.1 and lr.regime.k_01 > 0.8
+    assert lr.regime.impact_state == "double_sided"
+
+
+def test_exponent_is_independent_of_the_perturbation_in_the_linear_range():
+    lr = label_run("paper", OperatingPoint(wear_um=40.0), options=LabelOptions(section_points=100,
+                                                                                    lyapunov_returns=0))
+    y = lr.result.section_states[-1]
+    a, b = (section_map_lyapunov(lr.result.model, y, 300, perturbation=d0).value for d0 in (1e-4, 1e-3))
+    assert a == pytest.approx(b, rel=0.05)
+    assert np.isfinite(a)
+
+
+def test_bad_label_options():
+    with pytest.raises(ParameterError, match="section_points"):
+        LabelOptions(section_points=3)
+    with pytest.raises(ParameterError, match="perturbation"):
+        LabelOptions(perturbation=0.5)
