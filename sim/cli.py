@@ -8,6 +8,8 @@ import time
 from dataclasses import asdict, fields
 from pathlib import Path
 
+import numpy as np
+
 from sim.params import OperatingPoint, ParameterError
 from sim.presets import DEFAULT_PRESET, PRESETS
 
@@ -31,10 +33,9 @@ _OP_FLAGS = {
 _LOAD_FIELDS = ("current_a", "stator_current_a", "load_torque_nm")
 
 
-def _add_simulate(sub) -> None:
-    p = sub.add_parser("simulate", help="simulate one operating point and write signals, metadata and a figure",
-                       description="Simulate the coupled motor–planetary-gear model at one operating point. "
-                                   "Defaults are the paper's baseline.")
+def _add_op_flags(p: argparse.ArgumentParser) -> None:
+    """The paper's knobs and the preset; defaults (the paper's baseline) are applied later, so that a config
+    file or a sweep's baseline can stand between them and the explicit flags."""
     p.add_argument("--preset", choices=sorted(PRESETS), default=None, help=f"parameter preset ({DEFAULT_PRESET})")
     load = p.add_mutually_exclusive_group()
     load.add_argument("--current", type=float, metavar="A",
@@ -49,11 +50,28 @@ def _add_simulate(sub) -> None:
     p.add_argument("--error-amplitude", type=float, help="transmission-error amplitude in units of b_c (0.2)")
     p.add_argument("--friction", type=float, metavar="MU", help="tooth friction coefficient; 0 switches it off (0.05)")
     p.add_argument("--half-backlash", type=float, metavar="UM", help="initial half backlash b_0, µm (10)")
+    p.add_argument("--seed", type=int, help="seed of the asymmetric planet perturbation (0)")
+
+
+def _op_from_args(args: argparse.Namespace, base: dict) -> OperatingPoint:
+    """Operating point: ``base`` (a field dict), overridden by the flags given explicitly."""
+    values = dict(base)
+    explicit = {f: getattr(args, flag) for flag, f in _OP_FLAGS.items() if getattr(args, flag) is not None}
+    if any(f in explicit for f in _LOAD_FIELDS):
+        values.update(dict.fromkeys(_LOAD_FIELDS))
+    values.update(explicit)
+    return OperatingPoint(**{f.name: values[f.name] for f in fields(OperatingPoint)})
+
+
+def _add_simulate(sub) -> None:
+    p = sub.add_parser("simulate", help="simulate one operating point and write signals, metadata and a figure",
+                       description="Simulate the coupled motor–planetary-gear model at one operating point. "
+                                   "Defaults are the paper's baseline.")
+    _add_op_flags(p)
     p.add_argument("--duration", type=float, metavar="S", help="recorded span after the transient, s (2)")
     p.add_argument("--transient", type=float, metavar="S", help="discarded transient, s (1)")
     p.add_argument("--sample-rate", type=float, metavar="HZ", help="output sample rate, Hz (20000)")
     p.add_argument("--rtol", type=float, help="solver relative tolerance (1e-6)")
-    p.add_argument("--seed", type=int, help="seed of the asymmetric planet perturbation (0)")
     p.add_argument("--config", type=Path, metavar="META_JSON", help="rerun a run: its meta.json gives the defaults")
     p.add_argument("--out", type=Path, default=Path("run"), help="output folder (run/)")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
@@ -68,12 +86,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from sim.simulate import SolverOptions, simulate, summary
 
     base = load_inputs(args.config) if args.config else {}
-    op_values = dict(base.get("operating_point", asdict(OperatingPoint())))
-    explicit = {f: getattr(args, flag) for flag, f in _OP_FLAGS.items() if getattr(args, flag) is not None}
-    if any(f in explicit for f in _LOAD_FIELDS):
-        op_values.update(dict.fromkeys(_LOAD_FIELDS))
-    op_values.update(explicit)
-    op = OperatingPoint(**{f.name: op_values[f.name] for f in fields(OperatingPoint)})
+    op = _op_from_args(args, base.get("operating_point", asdict(OperatingPoint())))
     solver = dict(base.get("solver", asdict(SolverOptions())))
     if args.sample_rate is not None:
         solver["sample_rate_hz"] = args.sample_rate
@@ -115,10 +128,162 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_label_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--section-points", type=int, default=2000, help="section points labelled per point (2000)")
+    p.add_argument("--lyapunov-returns", type=int, default=2000,
+                   help="returns for the section-map Lyapunov exponent; 0 skips it (2000)")
+    p.add_argument("--workers", type=int, default=2, help="processes (2: one per core)")
+    p.add_argument("--out", type=Path, required=True, help="output folder; rerun the same command to resume")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _add_bifurcate(sub) -> None:
+    from sim.sweep import KNOBS
+
+    p = sub.add_parser("bifurcate", help="bifurcation sweep of one knob (forward and backward continuation)",
+                       description="Sweep one of the paper's knobs; each point is labelled (periodic n, "
+                                   "quasi-periodic, chaotic, uncertain). Other knobs: the paper's baseline for "
+                                   "that sweep (MODEL.md decision 4), or as given.")
+    p.add_argument("--param", required=True, choices=sorted(KNOBS), help="the knob to sweep")
+    p.add_argument("--from", dest="start", type=float, help="first value (the paper's range by default)")
+    p.add_argument("--to", dest="stop", type=float, help="last value")
+    p.add_argument("--points", type=int, default=400, help="number of values (400)")
+    p.add_argument("--fresh", action="store_true",
+                   help="independent points from the steady state, in parallel, instead of two continued branches")
+    p.add_argument("--figures-at", type=str, metavar="V1,V2", help="four-panel figures at these knob values")
+    _add_label_flags(p)
+    _add_op_flags(p)
+    p.set_defaults(func=_bifurcate)
+
+
+def _add_regime_map(sub) -> None:
+    from sim.sweep import KNOBS
+
+    p = sub.add_parser("regime-map", help="2-D map of regimes over two knobs (independent points, in parallel)")
+    p.add_argument("--x", required=True, choices=sorted(KNOBS))
+    p.add_argument("--y", required=True, choices=sorted(KNOBS))
+    p.add_argument("--x-from", type=float)
+    p.add_argument("--x-to", type=float)
+    p.add_argument("--y-from", type=float)
+    p.add_argument("--y-to", type=float)
+    p.add_argument("--nx", type=int, default=16, help="values along x (16)")
+    p.add_argument("--ny", type=int, default=11, help="values along y (11)")
+    _add_label_flags(p)
+    _add_op_flags(p)
+    p.set_defaults(func=_regime_map)
+
+
+def _axis(knob: str, start: float | None, stop: float | None, n: int) -> list[float]:
+    from sim.sweep import KNOBS
+
+    lo, hi = KNOBS[knob][2]
+    if n < 1:
+        raise ParameterError(f"the number of points must be >= 1, got {n}")
+    return np.linspace(lo if start is None else start, hi if stop is None else stop, n).round(12).tolist()
+
+
+def _sweep_progress(quiet: bool):
+    from tqdm import tqdm
+
+    bar = tqdm(unit="pt", disable=True if quiet else None)
+
+    def update(done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.refresh()
+
+    return bar, update
+
+
+def _spec(args: argparse.Namespace, kind: str, axes: tuple, base: OperatingPoint):
+    from sim.labels import LabelOptions
+    from sim.sweep import SweepSpec
+
+    opts = LabelOptions(section_points=args.section_points, lyapunov_returns=args.lyapunov_returns)
+    return SweepSpec(kind=kind, preset=args.preset or DEFAULT_PRESET, axes=axes, baseline=asdict(base),
+                     options=asdict(opts), fresh=getattr(args, "fresh", False), seed=args.seed or 0)
+
+
+def _bifurcate(args: argparse.Namespace) -> int:
+    from sim import sweep
+    from sim.plots import bifurcation_diagram, four_panel
+    from sim.simulate import simulate
+
+    values = _axis(args.param, args.start, args.stop, args.points)
+    base = _op_from_args(args, asdict(sweep.baseline(args.param)))
+    spec = _spec(args, "bifurcation", ((args.param, tuple(values)),), base)
+    bar, update = _sweep_progress(args.quiet)
+    t0 = time.perf_counter()
+    records = sweep.run(spec, args.out, workers=args.workers, progress=update)
+    bar.close()
+    wall = time.perf_counter() - t0
+    sections = _sections(args.out, records)
+    sweep.write_csv(records, args.out / "sweep.csv", [args.param])
+    unit = sweep.KNOBS[args.param][1]
+    bifurcation_diagram(records, sections, args.param, unit, args.out / "bifurcation.png")
+    for v in _values(args.figures_at):
+        r = simulate(spec.preset, sweep.with_knob(base, args.param, v), duration_s=1.0, transient_s=1.5,
+                     seed=spec.seed)
+        four_panel(r, args.out / f"four-panel-{args.param}-{v:g}.png")
+    _report(records, wall, args.out)
+    return 0
+
+
+def _regime_map(args: argparse.Namespace) -> int:
+    from sim import sweep
+    from sim.plots import regime_map
+
+    if args.x == args.y:
+        raise ParameterError("--x and --y must be different knobs")
+    xs = _axis(args.x, args.x_from, args.x_to, args.nx)
+    ys = _axis(args.y, args.y_from, args.y_to, args.ny)
+    base = _op_from_args(args, asdict(sweep.baseline(args.x)))
+    spec = _spec(args, "regime-map", ((args.x, tuple(xs)), (args.y, tuple(ys))), base)
+    bar, update = _sweep_progress(args.quiet)
+    t0 = time.perf_counter()
+    records = sweep.run(spec, args.out, workers=args.workers, progress=update)
+    bar.close()
+    wall = time.perf_counter() - t0
+    sweep.write_csv(records, args.out / "map.csv", [args.x, args.y])
+    regime_map(records, args.x, args.y, xs, ys, args.out / "regime-map.png",
+               units=(sweep.KNOBS[args.x][1], sweep.KNOBS[args.y][1]))
+    _report(records, wall, args.out)
+    return 0
+
+
+def _sections(out: Path, records: list[dict]) -> dict:
+    sections = {}
+    for r in records:
+        f = out / "points" / f"{r['key']}.npz"
+        if f.exists():
+            with np.load(f) as z:
+                sections[r["key"]] = z["section"]
+    return sections
+
+
+def _values(text: str | None) -> list[float]:
+    if not text:
+        return []
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ParameterError(f"--figures-at takes comma-separated numbers, got {text!r}") from None
+
+
+def _report(records: list[dict], wall: float, out: Path) -> None:
+    from collections import Counter
+
+    counts = Counter(r["regime"] if r["regime"] != "periodic" else f"periodic-{r['period']}" for r in records)
+    print(f"wrote {out}/ ({len(records)} points in {wall:.1f} s this run): "
+          + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="epg", description="Regime monitoring of motor-driven planetary gearboxes.")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_simulate(sub)
+    _add_bifurcate(sub)
+    _add_regime_map(sub)
     return parser
 
 

@@ -25,7 +25,10 @@ class LabelOptions:
     """Run lengths and labeller settings (MODEL.md 6: ≥ 0.5 s + 500 mesh periods discarded, ≥ 2000 points).
 
     ``tolerance_bc`` is the clustering tolerance in units of b_c (decision 13); ``lyapunov_returns`` = 0 skips
-    the exponent (the labeller then decides from the points alone).
+    the exponent (the labeller then decides from the points alone). A record the labeller finds not yet
+    stationary (its first and last blocks disagree: "settling" or "drift") is continued from its end state
+    and labelled again, up to ``max_extensions`` times (MODEL.md 6: "uncertain → longer run"); slowly
+    contracting periodic orbits (exponent ≈ −0.003 per mesh cycle) need that.
 
     The twin's separation (``perturbation``, in the solver's scaled units: 1e-4 is 1 nm of mesh deflection)
     must stand well above the solver's noise at the dead-zone kinks, which differs between the two
@@ -41,10 +44,13 @@ class LabelOptions:
     perturbation: float = 1e-4
     lyapunov_rtol: float = 1e-10
     tolerance_bc: float = 1e-3
+    max_extensions: int = 2
 
     def __post_init__(self) -> None:
         if self.transient_s < 0 or self.transient_mesh_periods < 0:
             raise ParameterError("LabelOptions: transient_s and transient_mesh_periods must be >= 0")
+        if not 0 <= self.max_extensions <= 10:
+            raise ParameterError(f"LabelOptions.max_extensions = {self.max_extensions} must be in [0, 10]")
         if self.section_points < 50:
             raise ParameterError(f"LabelOptions.section_points = {self.section_points} must be >= 50")
         if self.lyapunov_returns != 0 and self.lyapunov_returns < 10:
@@ -53,6 +59,9 @@ class LabelOptions:
             raise ParameterError("LabelOptions: perturbation must be in (0, 0.01), tolerance_bc > 0, "
                                  "lyapunov_rtol in [1e-13, 1e-4]")
 
+
+#: Block verdicts of the labeller that mean "not yet stationary".
+NOT_STATIONARY = ("settling", "drift")
 
 #: Labelling runs integrate more tightly than a plain simulation: at rtol 1e-6 the dead-zone kinks jitter the
 #: section points by ~1e-3 b_c — the clustering tolerance — and a clean period-2 fails the recurrence test; at
@@ -65,9 +74,10 @@ class LabelledRun:
     result: SimulationResult
     regime: RegimeResult
     observed_planet: int
+    extensions: int = 0
 
     def to_dict(self) -> dict:
-        return {**self.regime.to_dict(), "observed_planet": self.observed_planet + 1}
+        return {**self.regime.to_dict(), "observed_planet": self.observed_planet + 1, "extensions": self.extensions}
 
 
 def _section_scale(model: Model) -> np.ndarray:
@@ -146,16 +156,22 @@ def label_run(
     period = build(preset, op, seed=seed).mesh_period_s
     transient = options.transient_s + options.transient_mesh_periods * period
     duration = (options.section_points + 2) * period * 1.05  # margin for the speed's droop under load
-    result = simulate(preset, op, duration_s=duration, transient_s=transient, seed=seed, options=solver, y0=y0)
-    if not result.ok or result.section_t_s.size < options.section_points:
-        raise FloatingPointError(f"run ended early ({result.stats['status']}); no label")
-    pts = section_points(result)[: options.section_points]
-    planet = int(np.nanargmax(result.load_share)) if np.any(np.isfinite(result.load_share)) else 0
-    lle = None
+    start, extensions = y0, 0
+    while True:
+        result = simulate(preset, op, duration_s=duration, transient_s=transient, seed=seed, options=solver, y0=start)
+        if not result.ok or result.section_t_s.size < options.section_points:
+            raise FloatingPointError(f"run ended early ({result.stats['status']}); no label")
+        pts = section_points(result)[: options.section_points]
+        planet = int(np.nanargmax(result.load_share)) if np.any(np.isfinite(result.load_share)) else 0
+        regime = classify_sequence(pts, tol=options.tolerance_bc, observable=planet, seed=seed)
+        if regime.block_verdict not in NOT_STATIONARY or extensions == options.max_extensions:
+            break
+        start, transient = result.states[-1], 0.0  # the record just made is the longer transient
+        extensions += 1
     if options.lyapunov_returns:
         lle = section_map_lyapunov(result.model, result.section_states[-1], options.lyapunov_returns,
                                    perturbation=options.perturbation, rtol=options.lyapunov_rtol,
                                    max_step_per_mesh=solver.max_step_per_mesh, seed=seed)
-    regime = classify_sequence(pts, tol=options.tolerance_bc, observable=planet, lle=lle, seed=seed)
+        regime = classify_sequence(pts, tol=options.tolerance_bc, observable=planet, lle=lle, seed=seed)
     state = impact_state(result.deflection_sp_m[:, planet], result.model.system.b_sp)
-    return LabelledRun(result, regime.with_impact_state(state), planet)
+    return LabelledRun(result, regime.with_impact_state(state), planet, extensions)

@@ -84,3 +84,58 @@ def four_panel(result: SimulationResult, path: Path, *, planet: int | None = Non
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _legend(ax, regimes) -> None:
+    for regime in REGIME_COLORS:
+        if regime in regimes:
+            ax.plot([], [], "s", color=REGIME_COLORS[regime], label=regime.replace("_", "-"))
+    ax.legend(loc="upper right", fontsize=8, markerscale=1.5)
+
+
+def bifurcation_diagram(records: list[dict], sections: dict[str, np.ndarray], knob: str, unit: str, path: Path,
+                        *, last: int = 200) -> Path:
+    """Section values of δ_sp/b_c (the last ``last`` per point) against the knob, one panel per branch."""
+    branches = sorted({r.get("direction", "fresh") for r in records}, key=["forward", "backward", "fresh"].index)
+    fig, axes = plt.subplots(len(branches), 1, figsize=(11, 3.6 * len(branches)), squeeze=False, sharex=True,
+                             constrained_layout=True)
+    for ax, branch in zip(axes[:, 0], branches, strict=True):
+        seen = set()
+        for r in records:
+            if r.get("direction", "fresh") != branch or r["key"] not in sections:
+                continue
+            y = sections[r["key"]][-last:]
+            seen.add(r["regime"])
+            ax.plot(np.full(y.size, r[knob]), y, ",", color=REGIME_COLORS.get(r["regime"], "#CC79A7"), alpha=0.8)
+        ax.set(ylabel=r"$\delta_{sp}/b_c$ at the section", title=f"{branch} branch")
+        _legend(ax, seen)
+    axes[-1, 0].set_xlabel(f"{knob} ({unit})" if unit else knob)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def regime_map(records: list[dict], kx: str, ky: str, xs, ys, path: Path, *, units: tuple[str, str] = ("", "")) -> Path:
+    """A 2-D map of labels (one colour per regime), periods written in the periodic cells."""
+    from matplotlib.colors import ListedColormap
+
+    names = list(REGIME_COLORS)
+    grid = np.full((len(ys), len(xs)), np.nan)
+    fig, ax = plt.subplots(figsize=(9, 6.5), constrained_layout=True)
+    for r in records:
+        if r["regime"] in names:
+            grid[r["iy"], r["ix"]] = names.index(r["regime"])
+            if r["regime"] == "periodic" and r.get("period"):
+                ax.text(xs[r["ix"]], ys[r["iy"]], str(r["period"]), ha="center", va="center", fontsize=7,
+                        color="white")
+    dx = (xs[1] - xs[0]) / 2 if len(xs) > 1 else 0.5
+    dy = (ys[1] - ys[0]) / 2 if len(ys) > 1 else 0.5
+    ax.imshow(grid, origin="lower", aspect="auto", cmap=ListedColormap([REGIME_COLORS[n] for n in names]),
+              vmin=-0.5, vmax=len(names) - 0.5, extent=(xs[0] - dx, xs[-1] + dx, ys[0] - dy, ys[-1] + dy),
+              interpolation="nearest")
+    ax.set(xlabel=f"{kx} ({units[0]})" if units[0] else kx, ylabel=f"{ky} ({units[1]})" if units[1] else ky,
+           title="Regime map (numbers: period n)")
+    _legend(ax, {r["regime"] for r in records})
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
