@@ -16,7 +16,14 @@ import numpy as np
 
 from sim.integrate import STATUS_OK
 from sim.params import OperatingPoint, ParameterError, Preset
-from sim.regimes import LyapunovEstimate, RegimeResult, classify_sequence, impact_state, lyapunov_from_log_stretch
+from sim.regimes import (
+    MIN_POINTS,
+    LyapunovEstimate,
+    RegimeResult,
+    classify_sequence,
+    impact_state,
+    lyapunov_from_log_stretch,
+)
 from sim.simulate import Model, SimulationResult, SolverOptions, build, integrate_gear, simulate, tolerances
 
 
@@ -51,8 +58,8 @@ class LabelOptions:
             raise ParameterError("LabelOptions: transient_s and transient_mesh_periods must be >= 0")
         if not 0 <= self.max_extensions <= 10:
             raise ParameterError(f"LabelOptions.max_extensions = {self.max_extensions} must be in [0, 10]")
-        if self.section_points < 50:
-            raise ParameterError(f"LabelOptions.section_points = {self.section_points} must be >= 50")
+        if self.section_points < MIN_POINTS:
+            raise ParameterError(f"LabelOptions.section_points = {self.section_points} must be >= {MIN_POINTS}")
         if self.lyapunov_returns != 0 and self.lyapunov_returns < 10:
             raise ParameterError(f"LabelOptions.lyapunov_returns = {self.lyapunov_returns} must be 0 or >= 10")
         if not 0 < self.perturbation < 1e-2 or not self.tolerance_bc > 0 or not 1e-13 <= self.lyapunov_rtol <= 1e-4:

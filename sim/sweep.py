@@ -72,7 +72,7 @@ def evaluate(task: PointTask, y0: np.ndarray | None, out: Path) -> np.ndarray | 
     t0 = time.perf_counter()
     try:
         lr = label_run(task.preset, task.op, options=task.options, seed=task.seed, y0=y0)
-    except (FloatingPointError, ParameterError) as exc:
+    except (FloatingPointError, ValueError) as exc:  # no label for this point; the sweep goes on
         record.update(regime="failed", reason=str(exc), wall_s=time.perf_counter() - t0)
         _write_json(out / f"{task.key}.json", record)
         return None

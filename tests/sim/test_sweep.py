@@ -1,0 +1,66 @@
+"""Sweeps: branches, resume after an interruption, a changed sweep refused, the CLI's outputs."""
+
+import json
+from dataclasses import asdict
+
+import pytest
+
+from sim import sweep
+from sim.cli import main
+from sim.labels import LabelOptions
+from sim.params import ParameterError
+
+TINY = asdict(LabelOptions(section_points=100, lyapunov_returns=0, transient_mesh_periods=50, transient_s=0.1,
+                           max_extensions=0))
+
+
+def _spec(values=(20.0, 30.0), fresh=False):
+    return sweep.SweepSpec(kind="bifurcation", preset="paper", axes=(("current", tuple(values)),),
+                           baseline=asdict(sweep.baseline("current")), options=TINY, fresh=fresh, seed=0)
+
+
+def test_branches_run_in_order_and_resume(tmp_path):
+    spec = _spec()
+    tasks = spec.tasks()
+    assert [t.coords["current"] for t in tasks["forward"]] == [20.0, 30.0]
+    assert [t.coords["current"] for t in tasks["backward"]] == [30.0, 20.0]
+    records = sweep.run(spec, tmp_path, workers=2)
+    assert len(records) == 4 and {r["direction"] for r in records} == {"forward", "backward"}
+    assert all(r["regime"] in ("periodic", "quasi_periodic", "chaotic", "uncertain") for r in records)
+    points = tmp_path / "points"
+    kept = (points / "forward-0000.json").stat().st_mtime_ns
+    (points / "forward-0001.json").unlink()  # as if interrupted before the last point
+    (points / "forward-0001.npz").unlink()
+    again = sweep.run(spec, tmp_path, workers=1)
+    assert len(again) == 4 and (points / "forward-0001.json").exists()
+    assert (points / "forward-0000.json").stat().st_mtime_ns == kept
+    assert not list(points.glob(".*"))  # no temporary files left behind
+
+
+def test_a_different_sweep_in_the_same_folder_is_refused(tmp_path):
+    sweep.run(_spec(values=(20.0,), fresh=True), tmp_path, workers=1)
+    with pytest.raises(ParameterError, match="holds a different sweep"):
+        sweep.run(_spec(values=(25.0,), fresh=True), tmp_path, workers=1)
+
+
+def test_baselines_follow_decision_4():
+    assert sweep.baseline("damping-ratio").wear_um == 15.0
+    assert sweep.baseline("current").wear_um == 10.0 and sweep.baseline("voltage").current_a == 10.0
+    op = sweep.with_knob(sweep.baseline("voltage"), "current", 25.0)
+    assert op.current_a == 25.0
+    with pytest.raises(ParameterError, match="unknown parameter"):
+        sweep.baseline("speed")
+
+
+@pytest.mark.slow
+def test_bifurcate_cli_writes_csv_and_diagram(tmp_path, capsys):
+    args = ["bifurcate", "--param", "wear", "--from", "10", "--to", "40", "--points", "2", "--section-points", "100",
+            "--lyapunov-returns", "0", "--out", str(tmp_path), "--quiet", "--workers", "2"]
+    assert main(args) == 0
+    assert (tmp_path / "bifurcation.png").stat().st_size > 10_000
+    rows = (tmp_path / "sweep.csv").read_text().splitlines()
+    assert rows[0].startswith("key,direction,index") and len(rows) == 5
+    assert "wrote" in capsys.readouterr().out
+    spec = json.loads((tmp_path / "sweep.json").read_text())
+    assert spec["axes"] == [["wear", [10.0, 40.0]]]
+    assert main(["regime-map", "--x", "wear", "--y", "wear", "--out", str(tmp_path / "m")]) == 2
