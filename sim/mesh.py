@@ -17,6 +17,9 @@ from numba import njit
 
 from sim.params import GearParams
 
+#: Fraction of a base pitch over which a tooth pair's load share ramps in and out (a modelling choice [A]).
+SHARE_RAMP = 0.05
+
 
 @dataclass(frozen=True)
 class MeshGeometry:
@@ -76,29 +79,45 @@ def dead_zone(d: float, b: float) -> float:
 
 
 @njit(cache=True)
+def _ramp(x: float) -> float:
+    """Smoothstep on [0, 1]: 0 below, 1 above, C¹ in between."""
+    if x <= 0.0:
+        return 0.0
+    if x >= 1.0:
+        return 1.0
+    return x * x * (3.0 - 2.0 * x)
+
+
+@njit(cache=True)
 def friction(mu, load_n, phase_rad, w1, w2, start, end, pitch, arm2_offset, arm2_sign, v_eps):
     """Constant-μ sliding friction of one mesh: (torque on body 1, torque on body 2, dissipated power).
 
-    ``load_n`` ≥ 0 is the mesh's normal load, shared equally by the tooth pairs in contact; ``phase_rad`` the
-    mesh phase (one base pitch per 2π). Sliding velocity v = ω1 ρ1 − ω2 ρ2 reverses at the pitch point; its
-    sign is smoothed by tanh(v / v_eps) so the right-hand side stays continuous.
+    ``load_n`` ≥ 0 is the mesh's normal load, shared by the tooth pairs in contact; ``phase_rad`` the mesh
+    phase (one base pitch per 2π). Sliding velocity v = ω1 ρ1 − ω2 ρ2 reverses at the pitch point; its sign is
+    smoothed by tanh(v / v_eps). A pair's share of the load ramps in and out over ``SHARE_RAMP`` of a base
+    pitch at the ends of the path of contact instead of jumping: the friction torque stays continuous, which
+    the adaptive solver needs (a jump costs it several rejected steps; see README, Performance).
     """
     if load_n <= 0.0 or mu <= 0.0:
         return 0.0, 0.0, 0.0
     x = phase_rad / (2.0 * math.pi)
     s = pitch * (x - math.floor(x))
-    n_pairs = 0
+    ramp = SHARE_RAMP * pitch
+    total = 0.0
     for j in range(3):
-        if start + s + j * pitch <= end:
-            n_pairs += 1
-    if n_pairs == 0:
+        rho1 = start + s + j * pitch
+        total += _ramp((rho1 - start) / ramp) * _ramp((end - rho1) / ramp)
+    if total <= 0.0:
         return 0.0, 0.0, 0.0
-    f_pair = mu * load_n / n_pairs
     t1 = 0.0
     t2 = 0.0
     power = 0.0
-    for j in range(n_pairs):
+    for j in range(3):
         rho1 = start + s + j * pitch
+        weight = _ramp((rho1 - start) / ramp) * _ramp((end - rho1) / ramp)
+        if weight == 0.0:
+            continue
+        f_pair = mu * load_n * weight / total
         rho2 = arm2_offset + arm2_sign * rho1
         v = w1 * rho1 - w2 * rho2
         lam = math.tanh(v / v_eps)

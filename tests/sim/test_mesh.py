@@ -75,3 +75,17 @@ def test_friction_is_dissipative_and_zero_without_load():
         assert p >= 0
     assert _sp_friction(1.0, load=0.0)[0] == (0.0, 0.0, 0.0)
     assert _sp_friction(1.0, mu=0.0)[0] == (0.0, 0.0, 0.0)
+
+
+def test_friction_torque_is_continuous_where_pairs_enter_and_leave():
+    """Pairs ramp their load share in and out (SHARE_RAMP), so no jump where a pair enters or leaves (the
+    smoothed sign at the pitch point is steep by design and checked elsewhere)."""
+    g = GearParams()
+    geo = sun_planet_geometry(g)
+    pitch_point = base_radii_m(g)[0] * math.tan(math.radians(g.pressure_angle_deg))
+    phases = np.linspace(0.0, 2 * math.pi, 20001)
+    rho = geo.contact_start_m + geo.base_pitch_m * phases / (2 * math.pi)
+    torques = np.array([_sp_friction(ph)[0][0] for ph in phases])
+    steps = np.abs(np.diff(torques))
+    away = np.abs(rho[1:] - pitch_point) > 20e-6
+    assert np.max(steps[away]) < 1e-3 * np.ptp(torques)
