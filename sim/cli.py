@@ -217,7 +217,7 @@ def _bifurcate(args: argparse.Namespace) -> int:
     records = sweep.run(spec, args.out, workers=args.workers, progress=update)
     bar.close()
     wall = time.perf_counter() - t0
-    sections = _sections(args.out, records)
+    sections = sweep.load_sections(args.out, records)
     sweep.write_csv(records, args.out / "sweep.csv", [args.param])
     unit = sweep.KNOBS[args.param][1]
     bifurcation_diagram(records, sections, args.param, unit, args.out / "bifurcation.png")
@@ -251,16 +251,6 @@ def _regime_map(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sections(out: Path, records: list[dict]) -> dict:
-    sections = {}
-    for r in records:
-        f = out / "points" / f"{r['key']}.npz"
-        if f.exists():
-            with np.load(f) as z:
-                sections[r["key"]] = z["section"]
-    return sections
-
-
 def _values(text: str | None) -> list[float]:
     if not text:
         return []
@@ -278,12 +268,40 @@ def _report(records: list[dict], wall: float, out: Path) -> None:
           + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
 
 
+def _add_compare_paper(sub) -> None:
+    p = sub.add_parser("compare-paper", help="regenerate docs/paper-comparison.md: the paper's claims vs epg's sweeps",
+                       description="Sweep the five knobs (resumable; sweeps kept under OUT/sweeps) and write "
+                                   "OUT/paper-comparison.md with the diagrams and a verdict per claim.")
+    p.add_argument("--out", type=Path, default=Path("docs"), help="output folder (docs/)")
+    p.add_argument("--points", type=int, default=41, help="values per knob (41)")
+    p.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
+    p.add_argument("--section-points", type=int, default=2000)
+    p.add_argument("--lyapunov-returns", type=int, default=1000)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_compare_paper)
+
+
+def _compare_paper(args: argparse.Namespace) -> int:
+    from sim.labels import LabelOptions
+    from sim.paper import compare
+
+    bar, update = _sweep_progress(args.quiet)
+    opts = LabelOptions(section_points=args.section_points, lyapunov_returns=args.lyapunov_returns)
+    path = compare(args.out, preset=args.preset, points=args.points, options=opts, workers=args.workers,
+                   progress=update)
+    bar.close()
+    print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="epg", description="Regime monitoring of motor-driven planetary gearboxes.")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_simulate(sub)
     _add_bifurcate(sub)
     _add_regime_map(sub)
+    _add_compare_paper(sub)
     return parser
 
 

@@ -208,6 +208,17 @@ def run(spec: SweepSpec, out: Path, *, workers: int = 2,
     return load_records(out)
 
 
+def load_sections(out: Path, records: list[dict]) -> dict[str, np.ndarray]:
+    """Each point's section values (δ_sp/b_c of its observed planet), by point key."""
+    sections = {}
+    for r in records:
+        f = out / "points" / f"{r['key']}.npz"
+        if f.exists():
+            with np.load(f) as z:
+                sections[r["key"]] = z["section"]
+    return sections
+
+
 def load_records(out: Path) -> list[dict]:
     return [json.loads(p.read_text()) for p in sorted((out / "points").glob("*.json"))]
 
