@@ -295,6 +295,27 @@ def _compare_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_calibrate(sub) -> None:
+    p = sub.add_parser("calibrate", help="rerun the calibration of the paper preset and write calibration.md",
+                       description="Coarse sweeps of each candidate parameter set (Option A/B, tooth counts); "
+                                   "report regimes and stator-current line levels; apply the selection rule.")
+    p.add_argument("--out", type=Path, default=Path("docs/calibration"), help="output folder (docs/calibration)")
+    p.add_argument("--points", type=int, default=11, help="values per sweep (11)")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_calibrate)
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    from sim.calibrate import calibrate
+
+    bar, update = _sweep_progress(args.quiet)
+    path = calibrate(args.out, points=args.points, workers=args.workers, progress=update)
+    bar.close()
+    print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="epg", description="Regime monitoring of motor-driven planetary gearboxes.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -302,6 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bifurcate(sub)
     _add_regime_map(sub)
     _add_compare_paper(sub)
+    _add_calibrate(sub)
     return parser
 
 

@@ -43,6 +43,19 @@ PRESETS: dict[str, Preset] = {
 DEFAULT_PRESET = "paper"
 
 
+def preset_from_dict(d: dict) -> Preset:
+    """Inverse of :meth:`Preset.to_dict` (for candidate presets that travel to worker processes as data)."""
+    return Preset(name=d["name"], version=d["version"], description=d["description"],
+                  motor=MotorParams(**d["motor"]), gear=GearParams(**d["gear"]))
+
+
+def resolve(preset: str | dict | Preset) -> Preset:
+    """A preset from its name, its dict form or itself."""
+    if isinstance(preset, Preset):
+        return preset
+    return preset_from_dict(preset) if isinstance(preset, dict) else get_preset(preset)
+
+
 def get_preset(name: str) -> Preset:
     try:
         return PRESETS[name]

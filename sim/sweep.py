@@ -23,7 +23,9 @@ import numpy as np
 
 from sim.labels import LabelOptions, label_run, section_points
 from sim.params import OperatingPoint, ParameterError
+from sim.presets import resolve
 from sim.simulate import summary
+from sim.spectrum import line_level_db, spectrum_db
 
 #: The paper's five knobs: CLI name -> (OperatingPoint field, unit, the paper's range).
 KNOBS: dict[str, tuple[str, str, tuple[float, float]]] = {
@@ -59,7 +61,7 @@ class PointTask:
     """One point to evaluate: where it lives on disk and what it is."""
 
     key: str
-    preset: str
+    preset: str | dict
     op: OperatingPoint
     coords: dict
     options: LabelOptions
@@ -71,7 +73,7 @@ def evaluate(task: PointTask, y0: np.ndarray | None, out: Path) -> np.ndarray | 
     record = {"key": task.key, **task.coords, "operating_point": asdict(task.op)}
     t0 = time.perf_counter()
     try:
-        lr = label_run(task.preset, task.op, options=task.options, seed=task.seed, y0=y0)
+        lr = label_run(resolve(task.preset), task.op, options=task.options, seed=task.seed, y0=y0)
     except (FloatingPointError, ValueError) as exc:  # no label for this point; the sweep goes on
         record.update(regime="failed", reason=str(exc), wall_s=time.perf_counter() - t0)
         _write_json(out / f"{task.key}.json", record)
@@ -85,12 +87,26 @@ def evaluate(task: PointTask, y0: np.ndarray | None, out: Path) -> np.ndarray | 
         k_01=d["k_01"], correlation_dimension=d["correlation_dimension"], impact_state=d["impact_state"],
         observed_planet=d["observed_planet"], reasons=d["reasons"], load_share=s["load_share"],
         stator_rms_a=s["stator_rms_a"], slip_mean=s["slip_mean"], torque_e_mean_nm=s["torque_e_mean_nm"],
-        events=sorted({e["kind"] for e in r.events}), extensions=d["extensions"], wall_s=time.perf_counter() - t0,
+        events=sorted({e["kind"] for e in r.events}), extensions=d["extensions"],
+        current_lines_db=current_lines(r, s["mesh_frequency_hz"]), wall_s=time.perf_counter() - t0,
     )
     pts = section_points(r)
     _atomic_npz(out / f"{task.key}.npz", section=pts[:, lr.observed_planet], end_state=r.states[-1])
     _write_json(out / f"{task.key}.json", record)
     return r.states[-1]
+
+
+def current_lines(result, f_mesh_hz: float) -> dict[str, float]:
+    """What reaches the ammeter: i_a line levels at f_s ± f_m/2 and f_s ± f_m, and the broadband floor, all in
+    dB re the fundamental (Hann, the whole record; the floor is the median level over 20–400 Hz)."""
+    f, db = spectrum_db(result.i_abc_a[:, 0], result.fs_hz)
+    f_s = result.model.preset.motor.supply_frequency_hz
+    lines = {}
+    for name, offset in (("fs-fm/2", -0.5), ("fs+fm/2", 0.5), ("fs-fm", -1.0), ("fs+fm", 1.0)):
+        lines[name] = line_level_db(f, db, abs(f_s + offset * f_mesh_hz))[0]
+    band = (f >= 20) & (f <= 400)
+    lines["floor_20_400"] = float(np.median(db[band]))
+    return lines
 
 
 def _write_json(path: Path, obj: dict) -> None:
@@ -137,7 +153,7 @@ class SweepSpec:
     """A sweep as given on the command line; stored as ``sweep.json`` so a resume can check it is the same."""
 
     kind: str  # "bifurcation" or "regime-map"
-    preset: str
+    preset: str | dict  # a preset's name, or a candidate preset as Preset.to_dict()
     axes: tuple  # ((knob, values), ...)
     baseline: dict
     options: dict
