@@ -10,7 +10,8 @@ this autonomous system.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -82,9 +83,11 @@ class LabelledRun:
     regime: RegimeResult
     observed_planet: int
     extensions: int = 0
+    timings_s: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return {**self.regime.to_dict(), "observed_planet": self.observed_planet + 1, "extensions": self.extensions}
+        return {**self.regime.to_dict(), "observed_planet": self.observed_planet + 1, "extensions": self.extensions,
+                "timings_s": self.timings_s}
 
 
 def _section_scale(model: Model) -> np.ndarray:
@@ -163,7 +166,9 @@ def label_run(
     period = build(preset, op, seed=seed).mesh_period_s
     transient = options.transient_s + options.transient_mesh_periods * period
     duration = (options.section_points + 2) * period * 1.05  # margin for the speed's droop under load
+    transient_first = transient
     start, extensions = y0, 0
+    t0 = time.perf_counter()
     while True:
         result = simulate(preset, op, duration_s=duration, transient_s=transient, seed=seed, options=solver, y0=start)
         if not result.ok or result.section_t_s.size < options.section_points:
@@ -175,10 +180,13 @@ def label_run(
             break
         start, transient = result.states[-1], 0.0  # the record just made is the longer transient
         extensions += 1
+    t1 = time.perf_counter()
     if options.lyapunov_returns:
         lle = section_map_lyapunov(result.model, result.section_states[-1], options.lyapunov_returns,
                                    perturbation=options.perturbation, rtol=options.lyapunov_rtol,
                                    max_step_per_mesh=solver.max_step_per_mesh, seed=seed)
         regime = classify_sequence(pts, tol=options.tolerance_bc, observable=planet, lle=lle, seed=seed)
     state = impact_state(result.deflection_sp_m[:, planet], result.model.system.b_sp)
-    return LabelledRun(result, regime.with_impact_state(state), planet, extensions)
+    timings = {"simulate": t1 - t0, "lyapunov": time.perf_counter() - t1,
+               "simulated_s": (extensions + 1) * duration + transient_first}
+    return LabelledRun(result, regime.with_impact_state(state), planet, extensions, timings)

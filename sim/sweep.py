@@ -88,7 +88,8 @@ def evaluate(task: PointTask, y0: np.ndarray | None, out: Path) -> np.ndarray | 
         observed_planet=d["observed_planet"], reasons=d["reasons"], load_share=s["load_share"],
         stator_rms_a=s["stator_rms_a"], slip_mean=s["slip_mean"], torque_e_mean_nm=s["torque_e_mean_nm"],
         events=sorted({e["kind"] for e in r.events}), extensions=d["extensions"],
-        current_lines_db=current_lines(r, s["mesh_frequency_hz"]), wall_s=time.perf_counter() - t0,
+        current_lines_db=current_lines(r, s["mesh_frequency_hz"]), timings_s=d["timings_s"],
+        wall_s=time.perf_counter() - t0,
     )
     pts = section_points(r)
     _atomic_npz(out / f"{task.key}.npz", section=pts[:, lr.observed_planet], end_state=r.states[-1])
