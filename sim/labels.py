@@ -68,6 +68,9 @@ class LabelOptions:
                                  "lyapunov_rtol in [1e-13, 1e-4]")
 
 
+#: A record may fall short of the section points asked for by this share before it goes unlabelled.
+MIN_SHARE_OF_POINTS = 0.9
+
 #: Block verdicts of the labeller that mean "not yet stationary".
 NOT_STATIONARY = ("settling", "drift")
 
@@ -165,14 +168,18 @@ def label_run(
     solver = LABEL_SOLVER if solver is None else solver
     period = build(preset, op, seed=seed).mesh_period_s
     transient = options.transient_s + options.transient_mesh_periods * period
-    duration = (options.section_points + 2) * period * 1.05  # margin for the speed's droop under load
+    # Margin for speed droop: a violent attractor dissipates enough in the gear to slow the motor by ~5 %.
+    duration = (options.section_points + 2) * period * 1.15
     transient_first = transient
     start, extensions = y0, 0
     t0 = time.perf_counter()
     while True:
         result = simulate(preset, op, duration_s=duration, transient_s=transient, seed=seed, options=solver, y0=start)
-        if not result.ok or result.section_t_s.size < options.section_points:
+        if not result.ok:
             raise FloatingPointError(f"run ended early ({result.stats['status']}); no label")
+        if result.section_t_s.size < MIN_SHARE_OF_POINTS * options.section_points:
+            raise FloatingPointError(f"only {result.section_t_s.size} section points of {options.section_points} "
+                                     "(the motor ran far below its steady-state speed); no label")
         pts = section_points(result)[: options.section_points]
         planet = int(np.nanargmax(result.load_share)) if np.any(np.isfinite(result.load_share)) else 0
         regime = classify_sequence(pts, tol=options.tolerance_bc, observable=planet, seed=seed)
