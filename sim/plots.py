@@ -106,7 +106,8 @@ def bifurcation_diagram(records: list[dict], sections: dict[str, np.ndarray], kn
                 continue
             y = sections[r["key"]][-last:]
             seen.add(r["regime"])
-            ax.plot(np.full(y.size, r[knob]), y, ",", color=REGIME_COLORS.get(r["regime"], "#CC79A7"), alpha=0.8)
+            size = 3.0 if r["regime"] == "periodic" else 0.8  # a few periodic points must stay visible
+            ax.plot(np.full(y.size, r[knob]), y, ".", ms=size, mew=0, color=REGIME_COLORS.get(r["regime"], "#CC79A7"))
         ax.set(ylabel=r"$\delta_{sp}/b_c$ at the section", title=f"{branch} branch")
         _legend(ax, seen)
     axes[-1, 0].set_xlabel(f"{knob} ({unit})" if unit else knob)
