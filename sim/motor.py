@@ -10,7 +10,8 @@ load torque and to start a run on its steady state (MODEL.md 2.3, 2.4).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
@@ -61,11 +62,34 @@ def circuit(m: MotorParams, slip: float, voltage_v: float) -> CircuitPoint:
     return CircuitPoint(slip, voltage_v, i1, i2, torque)
 
 
+@lru_cache(maxsize=256)
 def breakdown_slip(m: MotorParams, voltage_v: float) -> float:
-    """Slip of maximum torque; the stable motoring branch is 0 < s < s_max."""
+    """Slip of maximum torque; the stable motoring branch is 0 < s < s_max (cached: monitoring asks per window)."""
     res = minimize_scalar(lambda s: -circuit(m, s, voltage_v).torque_nm, bounds=(1e-4, 1.0), method="bounded",
                           options={"xatol": 1e-10})
     return float(res.x)
+
+
+def at_frequency(m: MotorParams, frequency_hz: float) -> MotorParams:
+    """The same machine on a supply of another frequency (a measured one): the reactances scale with it."""
+    return m if frequency_hz == m.supply_frequency_hz else replace(m, supply_frequency_hz=frequency_hz)
+
+
+def slip_from_impedance(m: MotorParams, impedance_ohm: complex) -> tuple[float, float]:
+    """Invert the T-circuit: the slip at which its input impedance is a measured per-phase V/I (P and Q together).
+
+    Closed form: with Z' = Z − Z_1 the rotor branch is Z_2 = Z_m Z'/(Z_m − Z') and s = R_r'/Re Z_2. Also returned:
+    Im Z_2/(ω L_lr'), which is 1 when the measurement fits the circuit (a check on the asset data and the meters).
+    """
+    w = 2 * math.pi * m.supply_frequency_hz
+    z1 = complex(m.stator_resistance_ohm, w * m.stator_leakage_h)
+    zm = complex(0.0, w * m.magnetizing_h)
+    zp = impedance_ohm - z1
+    if zm == zp:
+        return 0.0, math.nan  # no rotor current at all: the no-load (s = 0) impedance
+    z2 = zm * zp / (zm - zp)
+    slip = m.rotor_resistance_ohm / z2.real if z2.real != 0 else math.inf
+    return slip, z2.imag / (w * m.rotor_leakage_h)
 
 
 class UnreachableError(ValueError):

@@ -1,17 +1,114 @@
-"""Spectra of sampled signals: levels in dB re the largest line, and the level of a line above its neighbours."""
+"""Spectra of sampled signals: Hann amplitude spectra, interpolated line estimates, line and floor levels.
+
+One window throughout: the periodic Hann window (MODEL.md 9 quotes its noise floor, ≈ −SNR − 35 dB per bin
+for 1 s at 10 kHz). Amplitude spectra are scaled so that a sinusoid of peak amplitude A centred on a bin reads A.
+Time runs along the last axis (channels first: reductions over a few channels stay contiguous and fast).
+"""
 
 from __future__ import annotations
 
+import math
+from functools import lru_cache
+
 import numpy as np
+import scipy.fft
 from scipy.signal import get_window
+
+
+@lru_cache(maxsize=16)
+def hann(n: int) -> np.ndarray:
+    """Periodic Hann window of length n (cached, read-only: windows of one length repeat)."""
+    w = get_window("hann", n)
+    w.flags.writeable = False
+    return w
+
+
+def hann_spectrum(x: np.ndarray) -> np.ndarray:
+    """Complex one-sided Hann spectrum, scaled so a sinusoid of amplitude A on a bin reads |X| = A."""
+    x = np.asarray(x, dtype=float)
+    return hann_from_rfft(scipy.fft.rfft(x), x.shape[-1])
+
+
+def hann_from_rfft(raw: np.ndarray, n: int) -> np.ndarray:
+    """:func:`hann_spectrum` from the plain rfft of n samples: the periodic Hann window is three cosine terms,
+    so its spectrum is (X[k] − (X[k−1] + X[k+1])/2)/2, scaled by 2/Σw = 4/n. One FFT then serves both the
+    windowed spectrum and the analytic signal (:func:`analytic_envelope`)."""
+    top = raw[..., -2:-1] if n % 2 == 0 else raw[..., -1:]
+    ext = np.concatenate([np.conj(raw[..., 1:2]), raw, np.conj(top)], axis=-1)
+    return (ext[..., 1:-1] - 0.5 * (ext[..., :-2] + ext[..., 2:])) * (2.0 / n)
+
+
+def analytic_envelope(raw: np.ndarray, n: int) -> np.ndarray:
+    """|analytic signal| (Hilbert envelope) from the plain rfft of n samples.
+
+    Bedrosian: it is the amplitude modulation only for modulation frequencies below the carrier's; above, the
+    lower sideband folds to positive frequency and the envelope shows the upper sideband alone.
+    """
+    half = raw * 2.0
+    half[..., 0] *= 0.5
+    if n % 2 == 0:
+        half[..., -1] *= 0.5
+    return np.abs(scipy.fft.ifft(half, n=n))
+
+
+@lru_cache(maxsize=16)
+def _bin_kernel(n: int, k: int) -> np.ndarray:
+    kernel = hann(n) * np.exp(-2j * np.pi * k * np.arange(n) / n) * (2.0 / hann(n).sum())
+    kernel.flags.writeable = False
+    return kernel
+
+
+def hann_bin(x: np.ndarray, k: int) -> np.ndarray:
+    """:func:`hann_spectrum` at bin ``k`` alone (one dot product per channel instead of a whole FFT)."""
+    x = np.asarray(x, dtype=float)
+    return x @ _bin_kernel(x.shape[-1], int(k))
 
 
 def spectrum_db(x: np.ndarray, fs_hz: float) -> tuple[np.ndarray, np.ndarray]:
     """One-sided Hann-window amplitude spectrum in dB re its largest line (the supply fundamental for i_a)."""
     x = np.asarray(x, dtype=float)
-    mag = np.abs(np.fft.rfft(x * get_window("hann", x.size)))
+    mag = np.abs(hann_spectrum(x))
     ref = mag.max() if mag.size and mag.max() > 0 else 1.0
     return np.fft.rfftfreq(x.size, 1 / fs_hz), 20 * np.log10(np.maximum(mag / ref, 1e-300))
+
+
+def hann_peak(mag: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(offset in bins, amplitude) of a line whose Hann magnitude (bins on the last axis) peaks at bin ``k``.
+
+    Grandke's two-bin ratio, exact for one tone in a Hann window: with α the larger neighbour over the peak,
+    δ = ±(2α − 1)/(α + 1) and A = |X_k| π δ (1 − δ²)/sin(π δ) (the scalloping loss, up to 1.4 dB, undone).
+    """
+    mag = np.asarray(mag, dtype=float)
+    k = int(np.clip(k, 1, mag.shape[-1] - 2))
+    peak, left, right = mag[..., k], mag[..., k - 1], mag[..., k + 1]
+    side = np.where(right >= left, 1.0, -1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        alpha = np.where(peak > 0, np.maximum(left, right) / peak, 0.0)
+        delta = side * np.clip((2 * alpha - 1) / (alpha + 1), 0.0, 0.5)
+        gain = np.where(delta == 0, 1.0, np.pi * delta * (1 - delta**2) / np.sin(np.pi * delta))
+    return delta, peak * gain
+
+
+def strongest_line(power: np.ndarray, df_hz: float, f_min_hz: float,
+                   f_max_hz: float = math.inf) -> tuple[int, float, np.ndarray]:
+    """(bin, frequency, amplitude per channel) of the strongest line from ``f_min_hz`` to ``f_max_hz`` in Hann
+    power spectra |X|² (channels, bins) or (bins,). The channels (phases of one supply) share the line: the peak
+    of their sum."""
+    power = np.asarray(power, dtype=float)
+    total = power if power.ndim == 1 else power.sum(axis=0)
+    k_min = max(int(np.ceil(f_min_hz / df_hz)), 1)
+    k_max = min(int(f_max_hz / df_hz) if math.isfinite(f_max_hz) else total.size, total.size - 2)
+    k = k_min + int(np.argmax(total[k_min: max(k_max, k_min) + 1]))
+    delta, amplitude = hann_peak(np.sqrt(power), k)
+    return k, float((k + np.mean(delta)) * df_hz), amplitude
+
+
+def dominant_line(x: np.ndarray, fs_hz: float, *, f_min_hz: float = 1.0) -> tuple[float, np.ndarray]:
+    """(frequency, amplitude per channel) of the strongest line above ``f_min_hz`` in x, shape (n,) or (k, n)."""
+    x = np.asarray(x, dtype=float)
+    spec = hann_spectrum(x)
+    _, f_hz, amplitude = strongest_line(spec.real**2 + spec.imag**2, fs_hz / x.shape[-1], f_min_hz)
+    return f_hz, amplitude
 
 
 def line_level_db(f_hz: np.ndarray, db: np.ndarray, f_line_hz: float, *, neighbourhood_hz: float = 5.0,

@@ -1,0 +1,68 @@
+"""Timing of feature extraction for one 1 s window at 10 kHz (issue 6 target: ≤ 2 ms on one core).
+
+Run: .venv/bin/python bench/bench_features.py  (plain printed figures, no assertions). The window is a
+simulated one (paper preset, default operating point) through the sensor model at 50 dB SNR, 16-bit ADC.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as the target says
+
+import numpy as np  # noqa: E402
+
+from monitor.analysis import current_spectrum, demodulated_power_rel, estimate_speed  # noqa: E402
+from monitor.features import CurrentFeatures  # noqa: E402
+from monitor.plausibility import plausibility  # noqa: E402
+from monitor.quality import assess  # noqa: E402
+from monitor.window import Asset, Window  # noqa: E402
+from sim.params import OperatingPoint  # noqa: E402
+from sim.sensor import SensorModel  # noqa: E402
+from sim.simulate import SolverOptions, simulate  # noqa: E402
+
+
+def best_of(fn, repeats: int = 200) -> float:
+    """Median and best wall time (s) over ``repeats`` calls after one warm-up call."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), float(np.min(times))
+
+
+def main() -> None:
+    run = simulate("paper", OperatingPoint(), duration_s=1.2, transient_s=0.5,
+                   options=SolverOptions(sample_rate_hz=20000.0))
+    asset = Asset.from_preset(run.model.preset)
+    sensor = SensorModel(current_snr_db=50.0, voltage_snr_db=50.0, adc_bits=16)
+    sw = sensor.windows(run.i_abc_a, run.v_ll_v, run.fs_hz, np.random.default_rng(0))[0]
+    fe = CurrentFeatures()
+    cases = {
+        "three phases + voltage": Window(sw.current_a, sw.voltage_v, sw.fs_hz, asset),
+        "three phases, no voltage": Window(sw.current_a, None, sw.fs_hz, asset),
+        "phase a alone": Window(sw.current_a[:, 0], None, sw.fs_hz, asset),
+    }
+    print(f"window: {sw.current_a.shape[0]} samples at {sw.fs_hz:g} Hz, {fe.get_feature_names_out().size} features")
+    for label, w in cases.items():
+        med, best = best_of(lambda w=w: fe.transform([w]))
+        print(f"features, {label:26s}: median {med * 1e3:.3f} ms, best {best * 1e3:.3f} ms")
+    w = cases["three phases + voltage"]
+    spec = current_spectrum(w)
+    parts = {
+        "current_spectrum": lambda: current_spectrum(w),
+        "estimate_speed (power)": lambda: estimate_speed(w, spec),
+        "demodulated_power_rel": lambda: demodulated_power_rel(spec),
+        "quality gate assess": lambda: assess(w),
+        "plausibility": lambda: plausibility(w),
+    }
+    for label, fn in parts.items():
+        med, best = best_of(fn)
+        print(f"  {label:26s}: median {med * 1e3:.3f} ms, best {best * 1e3:.3f} ms")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,158 @@
+"""What the quality gate, the features and the plausibility check share: one spectral analysis of a window's
+current and one speed estimate.
+
+Each phase is analysed alone and the phases' relative power spectra are averaged, so every level means the
+same with one phase or three (three phases only lower its variance): dB re each phase's own fundamental.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft
+
+from monitor.window import Window
+from sim import motor as mot
+from sim.spectrum import analytic_envelope, hann_bin, hann_from_rfft, hann_spectrum, strongest_line
+
+#: Relative power floor, so that logarithms of an empty spectrum stay finite (−300 dB).
+TINY = 1e-30
+
+#: The fundamental is looked for from 0.5 to 1.5 times the asset's nominal supply frequency.
+SUPPLY_SEARCH = (0.5, 1.5)
+
+#: The noise band, as fractions of Nyquist: above the mesh lines of interest, below the anti-alias filter's edge
+#: (sim.sensor), so its level is the sensor's noise floor.
+NOISE_BAND = (0.5, 0.8)
+
+#: Line voltages v_ab, v_bc, v_ca to phase voltages v_a, v_b, v_c of a three-wire supply (no zero sequence).
+LINE_TO_PHASE = np.array([[1.0, 0.0, -1.0], [-1.0, 1.0, 0.0], [0.0, -1.0, 1.0]]).T / 3.0
+
+
+@dataclass(frozen=True)
+class CurrentSpectrum:
+    """Hann spectrum of each phase and their mean power re the fundamental; the fundamental's estimate.
+
+    Arrays are channels first: ``phases`` (k, n) the currents, ``rfft`` their plain spectrum, ``spectrum`` the
+    Hann one (k, n_bins). ``power_rel`` (n_bins,) is the mean over phases of |X|²/A² (A that phase's fundamental
+    amplitude), so 10 log10 gives dB re the fundamental; ``ac_power_a2`` is each phase's variance (all but DC).
+    """
+
+    f_hz: np.ndarray
+    phases: np.ndarray
+    rfft: np.ndarray
+    spectrum: np.ndarray
+    power_rel: np.ndarray
+    fundamental_hz: float
+    fundamental_bin: int
+    fundamental_a: np.ndarray
+    ac_power_a2: np.ndarray
+
+    @property
+    def df_hz(self) -> float:
+        return float(self.f_hz[1] - self.f_hz[0])
+
+    @property
+    def level_db(self) -> np.ndarray:
+        return 10 * np.log10(np.maximum(self.power_rel, TINY))
+
+    @property
+    def fundamental_share(self) -> float:
+        """The fundamental's share of the AC power (1 for a pure sinusoid, 8/π² for a square wave, ≈ 0 for noise)."""
+        ac = float(np.sum(self.ac_power_a2))
+        return float(np.sum(self.fundamental_a**2) / 2 / ac) if ac > 0 else 0.0
+
+    def bin_of(self, f_hz: np.ndarray | float) -> np.ndarray:
+        return np.clip(np.rint(np.asarray(f_hz) / self.df_hz).astype(int), 0, self.f_hz.size - 1)
+
+
+def current_spectrum(window: Window) -> CurrentSpectrum:
+    """Spectrum of the window's current; the fundamental is its strongest line within SUPPLY_SEARCH of the
+    asset's nominal supply frequency (whatever else dominates, e.g. in white noise, is not a supply)."""
+    x = np.ascontiguousarray(window.phases.T)
+    n = x.shape[1]
+    raw = scipy.fft.rfft(x)
+    spec = hann_from_rfft(raw, n)
+    mag2 = spec.real**2 + spec.imag**2
+    df = window.fs_hz / n
+    f_lo, f_hi = np.asarray(SUPPLY_SEARCH) * window.asset.motor.supply_frequency_hz
+    k, f0, amplitude = strongest_line(mag2, df, f_lo, f_hi)
+    scale = 1.0 / np.maximum(amplitude**2, TINY) / x.shape[0]
+    power_rel = scale @ mag2
+    return CurrentSpectrum(np.arange(mag2.shape[1]) * df, x, raw, spec, power_rel, f0, k, amplitude,
+                           x.var(axis=1))
+
+
+def median_db(db: np.ndarray, df_hz: float, lo_hz: float, hi_hz: float, *, skip_hz: float = 0.0,
+              skip_width_hz: float = 0.0) -> float:
+    """Median level over the bins from ``lo_hz`` to ``hi_hz``, less those within ``skip_width_hz`` of
+    ``skip_hz`` (the fundamental's window leakage): a floor, robust to the few lines in the band."""
+    lo, hi = max(int(round(lo_hz / df_hz)), 0), min(int(round(hi_hz / df_hz)), db.size - 1)
+    values = db[lo: hi + 1]
+    if skip_width_hz > 0:
+        values = values[np.abs(np.arange(lo, lo + values.size) * df_hz - skip_hz) >= skip_width_hz]
+    return float(np.median(values)) if values.size else math.nan
+
+
+def noise_floor_db(spectrum: CurrentSpectrum, fs_hz: float, band: tuple[float, float] = NOISE_BAND) -> float:
+    """Median per-bin level (dB re the fundamental) in the noise band, where the motor puts nothing: for white
+    noise at SNR S over 0 to fs/2 and n samples, 10 log10(3/n) − S − 1.6 dB (Hann; −1.6 dB median of χ²₂)."""
+    return median_db(spectrum.level_db, spectrum.df_hz, band[0] * fs_hz / 2, band[1] * fs_hz / 2)
+
+
+@dataclass(frozen=True)
+class SpeedEstimate:
+    """Slip and shaft speed, and where they came from: ``speed_input``, ``power`` (the measured impedance,
+    P and Q, through the T-circuit) or ``current`` (the current magnitude through the T-circuit at rated voltage).
+    ``voltage_v`` is the line RMS voltage of the fundamental, measured or (without voltage) the rated one;
+    ``reactance_ratio`` (``power`` only, else NaN) is 1 when the measured impedance fits the asset's circuit."""
+
+    slip: float
+    speed_rpm: float
+    source: str
+    voltage_v: float
+    reactance_ratio: float = math.nan
+
+
+def estimate_speed(window: Window, spectrum: CurrentSpectrum) -> SpeedEstimate:
+    """Slip and speed, from the best source the window has (speed input, then voltage, then current alone)."""
+    # The circuit at the measured frequency, to the mHz: steady mains then reuse the cached breakdown slip.
+    motor = mot.at_frequency(window.asset.motor, round(spectrum.fundamental_hz, 3))
+    sync_rpm = 60.0 * spectrum.fundamental_hz / motor.pole_pairs
+    if window.voltage_v is None:
+        phase_v, voltage = None, motor.rated_voltage_v
+    else:
+        phase_v = hann_bin(window.voltage_v.T, spectrum.fundamental_bin) @ LINE_TO_PHASE
+        voltage = float(np.mean(np.abs(phase_v)) * math.sqrt(1.5))  # peak phase → RMS line
+    if window.speed_rpm is not None:
+        return SpeedEstimate(1.0 - window.speed_rpm / sync_rpm, window.speed_rpm, "speed_input", voltage)
+    current = spectrum.spectrum[:, spectrum.fundamental_bin]
+    if phase_v is not None:
+        v = phase_v[: current.size]
+        impedance = complex(np.sum(v * np.conj(current)) / max(float(np.sum(np.abs(current) ** 2)), TINY))
+        slip, ratio = mot.slip_from_impedance(motor, impedance)
+        return SpeedEstimate(slip, (1.0 - slip) * sync_rpm, "power", voltage, ratio)
+    rms = float(np.sqrt(np.mean(spectrum.fundamental_a**2) / 2))
+    try:
+        slip = mot.slip_for_stator_current(motor, rms, voltage)
+    except mot.UnreachableError as exc:  # below no-load or beyond breakdown: the nearest end of the branch
+        slip = mot.slip_for_stator_current(motor, exc.limit, voltage)
+    return SpeedEstimate(slip, (1.0 - slip) * sync_rpm, "current", voltage)
+
+
+def demodulated_power_rel(spectrum: CurrentSpectrum) -> np.ndarray:
+    """Power spectrum of the current's modulus re its mean (an AM index m reads 20 log10 m): with three phases the
+    Park vector's |i_α + j i_β| (EPVA: the exact amplitude modulation at any modulation frequency), with phase a
+    alone its Hilbert envelope (the same below f_s; above f_s it shows the upper sideband alone, Bedrosian)."""
+    x = spectrum.phases
+    if x.shape[0] == 3:
+        alpha = x[0] - 0.5 * (x[1] + x[2])
+        beta = (x[1] - x[2]) * (np.sqrt(3.0) / 2)
+        modulus = np.hypot(alpha, beta) * (2.0 / 3.0)
+    else:
+        modulus = analytic_envelope(spectrum.rfft[0], x.shape[1])
+    mean = float(modulus.mean())
+    spec = hann_spectrum(modulus - mean)
+    return (spec.real**2 + spec.imag**2) / max(mean**2, TINY)

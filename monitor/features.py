@@ -1,0 +1,184 @@
+"""Stator-current features of one window (issue 6): a scikit-learn transformer from windows to a feature matrix.
+
+MCSA practice (ISO 20958; Kia, Henao & Capolino 2015): the gear's mesh vibration modulates the motor torque,
+which puts sidebands at f_s ± r·f_mesh into the stator current (f_mesh = Z_s × shaft speed, carrier fixed, sun
+on the motor shaft); a period-n response adds r = k/n, chaos a broadband floor (MODEL.md 9). So the features:
+
+- supply: fundamental frequency (interpolated Hann peak) and its deviation from the asset's nominal one, the
+  fundamental RMS current, its share of the AC power, THD and the odd harmonics' share of it — what tells a
+  motor current from white noise, DC, a square wave or another supply (:mod:`monitor.plausibility`);
+- speed: slip, shaft speed and mesh frequency (:func:`monitor.analysis.estimate_speed`);
+- lines: peak levels in dB re the fundamental at f_s − r·f_mesh (folded if negative) and f_s + r·f_mesh, and in
+  the Hilbert envelope's spectrum at r·f_mesh (dB re the envelope's mean), r in ``line_ratios``;
+- floors: median levels (dB re fundamental) over ``floor_band_hz``, around f_s + f_mesh (± ``mesh_band_orders``
+  × f_mesh) and in the noise band (fractions ``noise_band`` of Nyquist, where the motor puts nothing), and the
+  envelope's over ``floor_band_hz``; bins within ``exclude_hz`` of the fundamental are left out (window leakage);
+- shape: spectral entropy (normalised to 0–1) and flatness (dB) from ``floor_band_hz[0]`` to
+  f_s + 2.25 f_mesh, the same bins left out.
+
+All are magnitudes, so they do not depend on the supply phase at the window's start; every feature is defined
+for phase a alone, three phases only lower its variance (:mod:`monitor.analysis`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from fractions import Fraction
+
+import numpy as np
+from sklearn.base import BaseEstimator, TransformerMixin
+
+from monitor.analysis import (
+    NOISE_BAND,
+    TINY,
+    CurrentSpectrum,
+    current_spectrum,
+    demodulated_power_rel,
+    estimate_speed,
+    median_db,
+    noise_floor_db,
+)
+from monitor.window import Window
+
+DEFAULT_LINE_RATIOS = (0.25, 1 / 3, 0.5, 2 / 3, 1.0, 2.0)
+#: Lines and bands stay below this fraction of Nyquist (the anti-alias filter's flat passband, sim.sensor).
+USABLE_NYQUIST_FRACTION = 0.8
+
+SUPPLY_FEATURES = ("supply_frequency_hz", "supply_frequency_deviation_hz", "current_rms_a",
+                   "fundamental_power_share", "thd_db", "odd_harmonic_share")
+SPEED_FEATURES = ("slip", "speed_rpm", "mesh_frequency_hz")
+FLOOR_FEATURES = ("floor_band_db", "floor_mesh_db", "floor_noise_db", "envelope_floor_db")
+SHAPE_FEATURES = ("spectral_entropy", "spectral_flatness_db")
+
+
+class CurrentFeatures(TransformerMixin, BaseEstimator):
+    """Windows (a sequence of :class:`monitor.window.Window`) → features (n_windows, n_features); stateless.
+
+    Parameters: ``line_ratios`` r of the lines f_s ± r·f_mesh and r·f_mesh (envelope); ``search_hz`` the
+    half-width searched for a line's peak (at least 2 bins: the speed estimate's uncertainty); ``exclude_hz``
+    around the fundamental; ``floor_band_hz`` (lo, hi); ``mesh_band_orders`` half-width of the band around
+    f_s + f_mesh in orders of f_mesh; ``noise_band`` (lo, hi) as fractions of Nyquist; ``max_harmonic`` for THD.
+    """
+
+    def __init__(self, line_ratios: Sequence[float] = DEFAULT_LINE_RATIOS, search_hz: float = 2.0,
+                 exclude_hz: float = 25.0, floor_band_hz: tuple[float, float] = (20.0, 400.0),
+                 mesh_band_orders: float = 0.25, noise_band: tuple[float, float] = NOISE_BAND,
+                 max_harmonic: int = 15):
+        self.line_ratios = line_ratios
+        self.search_hz = search_hz
+        self.exclude_hz = exclude_hz
+        self.floor_band_hz = floor_band_hz
+        self.mesh_band_orders = mesh_band_orders
+        self.noise_band = noise_band
+        self.max_harmonic = max_harmonic
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.requires_fit = False
+        tags.input_tags.two_d_array = False
+        return tags
+
+    def fit(self, X: Sequence[Window], y: object = None) -> CurrentFeatures:
+        """Nothing to learn; checks the parameters (sklearn validates in fit, not in ``__init__``)."""
+        self._check_params()
+        return self
+
+    def transform(self, X: Sequence[Window]) -> np.ndarray:
+        self._check_params()
+        windows = list(X)
+        for i, w in enumerate(windows):
+            if not isinstance(w, Window):
+                raise TypeError(f"X[{i}] is a {type(w).__name__}; CurrentFeatures takes monitor.window.Window objects")
+        out = np.empty((len(windows), len(self.get_feature_names_out())))
+        for i, w in enumerate(windows):
+            out[i] = self.window_features(w)
+        return out
+
+    def get_feature_names_out(self, input_features: object = None) -> np.ndarray:
+        r = [_ratio_name(x) for x in self.line_ratios]
+        lines = [f"line_fs-{x}fm_db" for x in r] + [f"line_fs+{x}fm_db" for x in r]
+        return np.array([*SUPPLY_FEATURES, *SPEED_FEATURES, *lines, *(f"envelope_{x}fm_db" for x in r),
+                         *FLOOR_FEATURES, *SHAPE_FEATURES], dtype=object)
+
+    def window_features(self, window: Window, spectrum: CurrentSpectrum | None = None) -> np.ndarray:
+        """The feature vector of one window (``spectrum``: reuse an analysis already made of it)."""
+        spec = current_spectrum(window) if spectrum is None else spectrum
+        speed = estimate_speed(window, spec)
+        f0, df, db = spec.fundamental_hz, spec.df_hz, spec.level_db
+        fm = window.asset.mesh_frequency_hz(speed.speed_rpm)
+        f_top = USABLE_NYQUIST_FRACTION * window.fs_hz / 2
+        half = max(2, math.ceil(self.search_hz / df))
+        r = np.asarray(self.line_ratios, dtype=float)
+        lines = _peak(db, spec.bin_of(np.concatenate([np.abs(f0 - r * fm), f0 + r * fm])), half)
+        env_db = 10 * np.log10(np.maximum(demodulated_power_rel(spec), TINY))
+        env_lines = _peak(env_db, spec.bin_of(r * fm), half)
+
+        lo, hi = self.floor_band_hz
+        skip = {"skip_hz": f0, "skip_width_hz": self.exclude_hz}
+        mesh_band = f0 + fm * (1 + np.array([-1, 1]) * self.mesh_band_orders)
+        floors = [
+            median_db(db, df, lo, hi, **skip),
+            median_db(db, df, *mesh_band, **skip),
+            noise_floor_db(spec, window.fs_hz, self.noise_band),
+            median_db(env_db, df, lo, hi),
+        ]
+        band = slice(int(spec.bin_of(lo)), int(spec.bin_of(min(f0 + 2.25 * fm, f_top))) + 1)
+        p = spec.power_rel[band][np.abs(spec.f_hz[band] - f0) >= self.exclude_hz]
+        entropy, flatness = _entropy_flatness(p)
+        supply = [f0, f0 - window.asset.motor.supply_frequency_hz, float(np.sqrt(np.mean(spec.fundamental_a**2) / 2)),
+                  spec.fundamental_share, *_harmonics(spec, f_top, self.max_harmonic)]
+        return np.concatenate([supply, [speed.slip, speed.speed_rpm, fm], lines, env_lines, floors,
+                               [entropy, flatness]])
+
+    def _check_params(self) -> None:
+        ratios = np.asarray(self.line_ratios, dtype=float)
+        if ratios.ndim != 1 or ratios.size == 0 or not np.all(np.isfinite(ratios) & (ratios > 0)):
+            raise ValueError(f"line_ratios must be a non-empty sequence of positive numbers, got {self.line_ratios!r}")
+        for name in ("search_hz", "exclude_hz", "mesh_band_orders"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        lo, hi = self.floor_band_hz
+        if not 0 <= lo < hi:
+            raise ValueError(f"floor_band_hz must be (lo, hi) with 0 <= lo < hi, got {self.floor_band_hz!r}")
+        lo, hi = self.noise_band
+        if not 0 <= lo < hi <= 1:
+            raise ValueError(f"noise_band must be (lo, hi) fractions of Nyquist, 0 <= lo < hi <= 1, got "
+                             f"{self.noise_band!r}")
+        if not (isinstance(self.max_harmonic, int) and self.max_harmonic >= 2):
+            raise ValueError(f"max_harmonic must be an integer >= 2, got {self.max_harmonic!r}")
+
+
+def _ratio_name(r: float) -> str:
+    q = Fraction(r).limit_denominator(100)
+    return str(q.numerator) if q.denominator == 1 else f"{q.numerator}/{q.denominator}"
+
+
+def _peak(values: np.ndarray, bins: np.ndarray, half: int) -> np.ndarray:
+    """Largest value within ±half bins of each bin (a line's peak, wherever the speed estimate put it)."""
+    idx = np.clip(bins[:, None] + np.arange(-half, half + 1), 0, values.size - 1)
+    return values[idx].max(axis=1)
+
+
+def _entropy_flatness(p: np.ndarray) -> tuple[float, float]:
+    """Normalised spectral entropy (1 for white noise, → 0 for one line) and flatness in dB (0 for white)."""
+    if p.size < 2 or not np.sum(p) > 0:
+        return 0.0, -300.0
+    p = np.maximum(p, 1e-30)
+    q = p / p.sum()
+    entropy = float(-np.sum(q * np.log(q)) / np.log(q.size))
+    flatness = float(10 * (np.mean(np.log10(p)) - np.log10(np.mean(p))))
+    return entropy, flatness
+
+
+def _harmonics(spec: CurrentSpectrum, f_top: float, max_harmonic: int) -> tuple[float, float]:
+    """(THD in dB, share of the odd harmonics in the harmonic power) from harmonics 2 … max_harmonic below f_top."""
+    h = np.arange(2, max_harmonic + 1)
+    h = h[h * spec.fundamental_hz <= f_top]
+    if h.size == 0:
+        return math.nan, math.nan
+    p = _peak(spec.power_rel, spec.bin_of(h * spec.fundamental_hz), 1)
+    total = float(p.sum())
+    thd_db = 10 * math.log10(max(total, 1e-30))
+    return thd_db, float(p[h % 2 == 1].sum() / total) if total > 0 else 0.0

@@ -1,0 +1,164 @@
+"""Data-quality gate: is a window usable at all, before any feature is trusted? (issue 6)
+
+A refusal is not an error: :func:`assess` always answers with a :class:`Verdict`, ``ok`` or the reasons it is
+not — each a machine-readable code and a sentence for a person:
+
+- ``non_finite``: NaN or inf samples (nothing else is checked then);
+- ``too_short``: under ``min_duration_s`` or under ``min_supply_periods`` supply periods;
+- ``sample_rate_too_low``: f_s + ``max_mesh_order`` f_mesh (at synchronous speed, the highest it gets) above
+  ``nyquist_fraction`` of Nyquist, so the lines of interest are not in the usable band;
+- ``clipped``: flat tops — more than ``max_clipped_fraction`` of a channel's samples piled up at its extreme
+  values (over ``clip_pile_up`` times as many as at the next value in: a rail, not quantisation);
+- ``dc_only``: a channel without AC content (dead, or DC alone);
+- ``no_fundamental``: no line carries ``min_fundamental_share`` of the current's AC power;
+- ``wrong_supply_frequency``: the fundamental is off the asset's nominal supply frequency by more than
+  ``frequency_tolerance`` (relative);
+- ``too_noisy``: the noise floor (median per-bin level in the noise band, dB re the fundamental) is above
+  ``max_noise_floor_db``: the distinguishing evidence (≈ −72 to −75 dB re the fundamental with the in-phase
+  preset, MODEL.md 9) would be buried.
+
+The spectral checks (the last three) run only on finite, long enough windows with AC content.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from monitor.analysis import CurrentSpectrum, current_spectrum, noise_floor_db
+from monitor.window import Window
+
+REASON_CODES = ("non_finite", "too_short", "sample_rate_too_low", "clipped", "dc_only", "no_fundamental",
+                "wrong_supply_frequency", "too_noisy")
+
+
+@dataclass(frozen=True)
+class Reason:
+    code: str
+    message: str
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """``ok`` when there are no reasons against."""
+
+    reasons: tuple[Reason, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        return not self.reasons
+
+    @property
+    def codes(self) -> tuple[str, ...]:
+        return tuple(r.code for r in self.reasons)
+
+    def to_dict(self) -> dict:
+        return {"ok": self.ok, "reasons": [{"code": r.code, "message": r.message} for r in self.reasons]}
+
+
+@dataclass(frozen=True)
+class QualityLimits:
+    """Thresholds of :func:`assess` (see the module docstring for what each guards)."""
+
+    min_duration_s: float = 0.5
+    min_supply_periods: int = 20
+    max_mesh_order: float = 2.0
+    nyquist_fraction: float = 0.8
+    max_clipped_fraction: float = 0.005
+    clip_pile_up: float = 4.0
+    min_ac_ratio: float = 1e-3
+    min_ac_rms: float = 1e-6
+    min_fundamental_share: float = 0.5
+    frequency_tolerance: float = 0.05
+    max_noise_floor_db: float = -70.0
+
+
+DEFAULT_LIMITS = QualityLimits()
+
+
+def assess(window: Window, limits: QualityLimits = DEFAULT_LIMITS,
+           spectrum: CurrentSpectrum | None = None) -> Verdict:
+    """The gate's verdict on one window (``spectrum``: reuse an analysis already made of it)."""
+    channels = {"current": window.phases.T}
+    if window.voltage_v is not None:
+        channels["voltage"] = window.voltage_v.T
+    reasons: list[Reason] = []
+    for name, x in channels.items():
+        bad = int(np.sum(~np.isfinite(x)))
+        if bad:
+            reasons.append(Reason("non_finite", f"{bad} {name} samples are NaN or inf"))
+    if reasons:
+        return Verdict(tuple(reasons))
+
+    motor, asset = window.asset.motor, window.asset
+    f_nominal = motor.supply_frequency_hz
+    periods = window.duration_s * f_nominal
+    if window.duration_s < limits.min_duration_s or periods < limits.min_supply_periods:
+        reasons.append(Reason("too_short", f"{window.duration_s:.3g} s ({periods:.3g} supply periods) is shorter "
+                                           f"than {limits.min_duration_s:g} s or {limits.min_supply_periods} periods"))
+    f_needed = f_nominal + limits.max_mesh_order * asset.mesh_frequency_hz(asset.synchronous_speed_rpm)
+    f_usable = limits.nyquist_fraction * window.fs_hz / 2
+    if f_needed > f_usable:
+        reasons.append(Reason("sample_rate_too_low",
+                              f"the lines up to f_s + {limits.max_mesh_order:g} f_mesh = {f_needed:.0f} Hz need a "
+                              f"sample rate of at least {f_needed / limits.nyquist_fraction * 2:.0f} Hz, got "
+                              f"{window.fs_hz:g} Hz"))
+    for name, x in channels.items():
+        clipped = _clipped_fraction(x, limits.clip_pile_up)
+        if np.any(clipped > limits.max_clipped_fraction):
+            reasons.append(Reason("clipped", f"{name} flat-topped: {np.max(clipped):.2%} of a channel's samples at "
+                                             f"its extreme values (limit {limits.max_clipped_fraction:.2%})"))
+    dc = False
+    for name, x in channels.items():
+        ac, mean = x.std(axis=1), np.abs(x.mean(axis=1))
+        flat = (ac < limits.min_ac_rms) | (ac < limits.min_ac_ratio * mean)
+        if np.any(flat):
+            dc = True
+            reasons.append(Reason("dc_only", f"{name} has no AC content: AC RMS {np.min(ac):.3g} against DC "
+                                             f"{mean[np.argmin(ac)]:.3g}"))
+    if dc or any(r.code == "too_short" for r in reasons):
+        return Verdict(tuple(reasons))
+
+    spec = current_spectrum(window) if spectrum is None else spectrum
+    share, f0 = spec.fundamental_share, spec.fundamental_hz
+    if share < limits.min_fundamental_share:
+        reasons.append(Reason("no_fundamental", f"no supply fundamental: the strongest line ({f0:.2f} Hz) "
+                                                f"carries {share:.1%} of the AC power (need "
+                                                f"{limits.min_fundamental_share:.0%})"))
+    elif abs(f0 - f_nominal) > limits.frequency_tolerance * f_nominal:
+        reasons.append(Reason("wrong_supply_frequency", f"fundamental at {f0:.2f} Hz, the asset's supply is "
+                                                        f"{f_nominal:g} Hz ± {limits.frequency_tolerance:.0%}"))
+    else:
+        floor = noise_floor_db(spec, window.fs_hz)
+        if not floor <= limits.max_noise_floor_db:
+            reasons.append(Reason("too_noisy", f"noise floor {floor:.1f} dB re the fundamental per bin, above "
+                                               f"{limits.max_noise_floor_db:g} dB: the regime evidence would be "
+                                               "buried"))
+    return Verdict(tuple(reasons))
+
+
+def _clipped_fraction(x: np.ndarray, pile_up: float) -> np.ndarray:
+    """Per channel (rows), the fraction of samples piled up at the channel's maximum or minimum value.
+
+    A rail flattens every peak beyond it onto one value, which then holds far more samples than the next value
+    in: a pile-up is more than ``pile_up`` times the next value's count. An unclipped signal has no pile-up, even
+    quantised (the top level is the arcsine density's partly filled last bin) or exactly periodic (each value
+    repeats once a period). Returns 0 for a channel without a pile-up.
+    """
+    out = np.zeros(x.shape[0])
+    for row, values in enumerate(x):
+        span = values.max() - values.min()
+        if span <= 0:
+            continue
+        tol = 1e-12 * span
+        for sign in (1.0, -1.0):
+            v = sign * values
+            top = v.max()
+            at = v >= top - tol
+            rest = v[~at]
+            n_at = int(at.sum())
+            n_next = int(np.sum(rest >= rest.max() - tol))
+            if n_at > pile_up * n_next:
+                out[row] += n_at / values.size
+    return out
