@@ -1,8 +1,10 @@
 """What the quality gate, the features and the plausibility check share: one spectral analysis of a window's
 current and one speed estimate.
 
-Each phase is analysed alone and the phases' relative power spectra are averaged, so every level means the
-same with one phase or three (three phases only lower its variance): dB re each phase's own fundamental.
+Each phase is analysed alone, in dB re its own fundamental, and a level is the mean over the phases of each
+phase's level, so that every level has the same expectation with one phase or three (three phases only lower
+its variance). Averaging the phases' power spectra first would not: a median or a flatness of a mean of three
+noise spectra differs from one spectrum's by about 1 dB.
 """
 
 from __future__ import annotations
@@ -36,8 +38,8 @@ class CurrentSpectrum:
     """Hann spectrum of each phase and their mean power re the fundamental; the fundamental's estimate.
 
     Arrays are channels first: ``phases`` (k, n) the currents, ``rfft`` their plain spectrum, ``spectrum`` the
-    Hann one (k, n_bins). ``power_rel`` (n_bins,) is the mean over phases of |X|²/A² (A that phase's fundamental
-    amplitude), so 10 log10 gives dB re the fundamental; ``ac_power_a2`` is each phase's variance (all but DC).
+    Hann one (k, n_bins). ``power_rel`` (k, n_bins) is |X|²/A² per phase (A that phase's fundamental amplitude),
+    so 10 log10 gives dB re the fundamental; ``ac_power_a2`` is each phase's variance (all but DC).
     """
 
     f_hz: np.ndarray
@@ -53,10 +55,6 @@ class CurrentSpectrum:
     @property
     def df_hz(self) -> float:
         return float(self.f_hz[1] - self.f_hz[0])
-
-    @property
-    def level_db(self) -> np.ndarray:
-        return 10 * np.log10(np.maximum(self.power_rel, TINY))
 
     @property
     def fundamental_share(self) -> float:
@@ -79,27 +77,30 @@ def current_spectrum(window: Window) -> CurrentSpectrum:
     df = window.fs_hz / n
     f_lo, f_hi = np.asarray(SUPPLY_SEARCH) * window.asset.motor.supply_frequency_hz
     k, f0, amplitude = strongest_line(mag2, df, f_lo, f_hi)
-    scale = 1.0 / np.maximum(amplitude**2, TINY) / x.shape[0]
-    power_rel = scale @ mag2
+    power_rel = mag2 / np.maximum(amplitude**2, TINY)[:, None]
     return CurrentSpectrum(np.arange(mag2.shape[1]) * df, x, raw, spec, power_rel, f0, k, amplitude,
                            x.var(axis=1))
 
 
-def median_db(db: np.ndarray, df_hz: float, lo_hz: float, hi_hz: float, *, skip_hz: float = 0.0,
-              skip_width_hz: float = 0.0) -> float:
-    """Median level over the bins from ``lo_hz`` to ``hi_hz``, less those within ``skip_width_hz`` of
-    ``skip_hz`` (the fundamental's window leakage): a floor, robust to the few lines in the band."""
-    lo, hi = max(int(round(lo_hz / df_hz)), 0), min(int(round(hi_hz / df_hz)), db.size - 1)
-    values = db[lo: hi + 1]
+def median_level_db(power: np.ndarray, df_hz: float, lo_hz: float, hi_hz: float, *, skip_hz: float = 0.0,
+                    skip_width_hz: float = 0.0) -> float:
+    """Median level (dB) of a power spectrum (bins on the last axis) from ``lo_hz`` to ``hi_hz``, less the bins
+    within ``skip_width_hz`` of ``skip_hz`` (the fundamental's window leakage), averaged over the phases (rows):
+    a floor, robust to the few lines in the band. (The median commutes with the logarithm: only one per row.)"""
+    power = np.atleast_2d(power)
+    lo, hi = max(int(round(lo_hz / df_hz)), 0), min(int(round(hi_hz / df_hz)), power.shape[1] - 1)
+    values = power[:, lo: hi + 1]
     if skip_width_hz > 0:
-        values = values[np.abs(np.arange(lo, lo + values.size) * df_hz - skip_hz) >= skip_width_hz]
-    return float(np.median(values)) if values.size else math.nan
+        values = values[:, np.abs(np.arange(lo, lo + values.shape[1]) * df_hz - skip_hz) >= skip_width_hz]
+    if not values.size:
+        return math.nan
+    return float(np.mean(10 * np.log10(np.maximum(np.median(values, axis=1), TINY))))
 
 
 def noise_floor_db(spectrum: CurrentSpectrum, fs_hz: float, band: tuple[float, float] = NOISE_BAND) -> float:
     """Median per-bin level (dB re the fundamental) in the noise band, where the motor puts nothing: for white
     noise at SNR S over 0 to fs/2 and n samples, 10 log10(3/n) − S − 1.6 dB (Hann; −1.6 dB median of χ²₂)."""
-    return median_db(spectrum.level_db, spectrum.df_hz, band[0] * fs_hz / 2, band[1] * fs_hz / 2)
+    return median_level_db(spectrum.power_rel, spectrum.df_hz, band[0] * fs_hz / 2, band[1] * fs_hz / 2)
 
 
 @dataclass(frozen=True)
@@ -143,9 +144,10 @@ def estimate_speed(window: Window, spectrum: CurrentSpectrum) -> SpeedEstimate:
 
 
 def demodulated_power_rel(spectrum: CurrentSpectrum) -> np.ndarray:
-    """Power spectrum of the current's modulus re its mean (an AM index m reads 20 log10 m): with three phases the
-    Park vector's |i_α + j i_β| (EPVA: the exact amplitude modulation at any modulation frequency), with phase a
-    alone its Hilbert envelope (the same below f_s; above f_s it shows the upper sideband alone, Bedrosian)."""
+    """Power spectrum (1, n_bins) of the current's modulus re its mean (AM index m reads 20 log10 m): with three
+    phases the Park vector's |i_α + j i_β| (EPVA: the exact amplitude modulation at any modulation frequency),
+    with phase a alone its Hilbert envelope (the same below f_s; above f_s it shows the upper sideband alone,
+    Bedrosian)."""
     x = spectrum.phases
     if x.shape[0] == 3:
         alpha = x[0] - 0.5 * (x[1] + x[2])
@@ -155,4 +157,4 @@ def demodulated_power_rel(spectrum: CurrentSpectrum) -> np.ndarray:
         modulus = analytic_envelope(spectrum.rfft[0], x.shape[1])
     mean = float(modulus.mean())
     spec = hann_spectrum(modulus - mean)
-    return (spec.real**2 + spec.imag**2) / max(mean**2, TINY)
+    return ((spec.real**2 + spec.imag**2) / max(mean**2, TINY))[None, :]

@@ -36,10 +36,11 @@ from monitor.analysis import (
     current_spectrum,
     demodulated_power_rel,
     estimate_speed,
-    median_db,
+    median_level_db,
     noise_floor_db,
 )
 from monitor.window import Window
+from sim.spectrum import hann_peak
 
 DEFAULT_LINE_RATIOS = (0.25, 1 / 3, 0.5, 2 / 3, 1.0, 2.0)
 #: Lines and bands stay below this fraction of Nyquist (the anti-alias filter's flat passband, sim.sensor).
@@ -105,26 +106,26 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
         """The feature vector of one window (``spectrum``: reuse an analysis already made of it)."""
         spec = current_spectrum(window) if spectrum is None else spectrum
         speed = estimate_speed(window, spec)
-        f0, df, db = spec.fundamental_hz, spec.df_hz, spec.level_db
+        f0, df = spec.fundamental_hz, spec.df_hz
         fm = window.asset.mesh_frequency_hz(speed.speed_rpm)
         f_top = USABLE_NYQUIST_FRACTION * window.fs_hz / 2
         half = max(2, math.ceil(self.search_hz / df))
         r = np.asarray(self.line_ratios, dtype=float)
-        lines = _peak(db, spec.bin_of(np.concatenate([np.abs(f0 - r * fm), f0 + r * fm])), half)
-        env_db = 10 * np.log10(np.maximum(demodulated_power_rel(spec), TINY))
-        env_lines = _peak(env_db, spec.bin_of(r * fm), half)
+        lines = _line_db(spec.power_rel, spec.bin_of(np.concatenate([np.abs(f0 - r * fm), f0 + r * fm])), half)
+        env_power = demodulated_power_rel(spec)
+        env_lines = _line_db(env_power, spec.bin_of(r * fm), half)
 
         lo, hi = self.floor_band_hz
         skip = {"skip_hz": f0, "skip_width_hz": self.exclude_hz}
         mesh_band = f0 + fm * (1 + np.array([-1, 1]) * self.mesh_band_orders)
         floors = [
-            median_db(db, df, lo, hi, **skip),
-            median_db(db, df, *mesh_band, **skip),
+            median_level_db(spec.power_rel, df, lo, hi, **skip),
+            median_level_db(spec.power_rel, df, *mesh_band, **skip),
             noise_floor_db(spec, window.fs_hz, self.noise_band),
-            median_db(env_db, df, lo, hi),
+            median_level_db(env_power, df, lo, hi),
         ]
         band = slice(int(spec.bin_of(lo)), int(spec.bin_of(min(f0 + 2.25 * fm, f_top))) + 1)
-        p = spec.power_rel[band][np.abs(spec.f_hz[band] - f0) >= self.exclude_hz]
+        p = spec.power_rel[:, band][:, np.abs(spec.f_hz[band] - f0) >= self.exclude_hz]
         entropy, flatness = _entropy_flatness(p)
         supply = [f0, f0 - window.asset.motor.supply_frequency_hz, float(np.sqrt(np.mean(spec.fundamental_a**2) / 2)),
                   spec.fundamental_share, *_harmonics(spec, f_top, self.max_harmonic)]
@@ -155,30 +156,41 @@ def _ratio_name(r: float) -> str:
     return str(q.numerator) if q.denominator == 1 else f"{q.numerator}/{q.denominator}"
 
 
-def _peak(values: np.ndarray, bins: np.ndarray, half: int) -> np.ndarray:
-    """Largest value within ±half bins of each bin (a line's peak, wherever the speed estimate put it)."""
-    idx = np.clip(bins[:, None] + np.arange(-half, half + 1), 0, values.size - 1)
-    return values[idx].max(axis=1)
+def _peak(power: np.ndarray, bins: np.ndarray, half: int) -> np.ndarray:
+    """Per row (phase), the bin of the largest power within ±half bins of each bin, shape (rows, bins): a line's
+    peak, wherever the speed estimate put it."""
+    idx = np.clip(bins[:, None] + np.arange(-half, half + 1), 0, power.shape[1] - 1)
+    return idx[np.arange(idx.shape[0]), np.argmax(power[:, idx], axis=2)]
+
+
+def _line_db(power_rel: np.ndarray, bins: np.ndarray, half: int) -> np.ndarray:
+    """Level (dB re the fundamental) of the line peaking within ±half bins of each bin, scalloping undone; each
+    phase's peak and level, averaged over the phases."""
+    _, amplitude = hann_peak(np.sqrt(power_rel), _peak(power_rel, bins, half))
+    return (20 * np.log10(np.maximum(amplitude, 1e-150))).mean(axis=0)
 
 
 def _entropy_flatness(p: np.ndarray) -> tuple[float, float]:
-    """Normalised spectral entropy (1 for white noise, → 0 for one line) and flatness in dB (0 for white)."""
-    if p.size < 2 or not np.sum(p) > 0:
+    """Normalised spectral entropy (1 for white noise, → 0 for one line) and flatness in dB (−2.5 dB for white
+    noise: E ln χ²₂ − ln E χ²₂ = −γ), per phase (rows), averaged."""
+    if p.shape[1] < 2 or not np.all(np.sum(p, axis=1) > 0):
         return 0.0, -300.0
-    p = np.maximum(p, 1e-30)
-    q = p / p.sum()
-    entropy = float(-np.sum(q * np.log(q)) / np.log(q.size))
-    flatness = float(10 * (np.mean(np.log10(p)) - np.log10(np.mean(p))))
-    return entropy, flatness
+    p = np.maximum(p, TINY)
+    q = p / p.sum(axis=1, keepdims=True)
+    entropy = -np.sum(q * np.log(q), axis=1) / np.log(q.shape[1])
+    flatness = 10 * (np.mean(np.log10(p), axis=1) - np.log10(np.mean(p, axis=1)))
+    return float(entropy.mean()), float(flatness.mean())
 
 
 def _harmonics(spec: CurrentSpectrum, f_top: float, max_harmonic: int) -> tuple[float, float]:
-    """(THD in dB, share of the odd harmonics in the harmonic power) from harmonics 2 … max_harmonic below f_top."""
+    """(THD in dB, share of the odd harmonics in the harmonic power) from harmonics 2 … max_harmonic below f_top,
+    harmonic powers averaged over the phases."""
     h = np.arange(2, max_harmonic + 1)
     h = h[h * spec.fundamental_hz <= f_top]
     if h.size == 0:
         return math.nan, math.nan
-    p = _peak(spec.power_rel, spec.bin_of(h * spec.fundamental_hz), 1)
+    p = np.take_along_axis(spec.power_rel, _peak(spec.power_rel, spec.bin_of(h * spec.fundamental_hz), 1),
+                           axis=1).mean(axis=0)
     total = float(p.sum())
-    thd_db = 10 * math.log10(max(total, 1e-30))
+    thd_db = 10 * math.log10(max(total, TINY))
     return thd_db, float(p[h % 2 == 1].sum() / total) if total > 0 else 0.0

@@ -101,11 +101,12 @@ class SensorModel:
     def decimate(self, current_a: np.ndarray, voltage_v: np.ndarray | None,
                  fs_hz: float) -> tuple[np.ndarray, np.ndarray | None]:
         """Anti-alias filter and resample whole records to the window rate."""
-        cur = decimate(_three_phase(current_a, "current_a"), fs_hz, self.fs_hz)
-        vol = None if voltage_v is None else decimate(_three_phase(voltage_v, "voltage_v"), fs_hz, self.fs_hz)
-        if vol is not None and vol.shape != cur.shape:
-            raise ValueError(f"voltage_v has shape {np.shape(voltage_v)}, current_a {np.shape(current_a)}: "
+        current_a = _three_phase(current_a, "current_a")
+        if voltage_v is not None and np.shape(voltage_v) != current_a.shape:
+            raise ValueError(f"voltage_v has shape {np.shape(voltage_v)}, current_a {current_a.shape}: "
                              "they must be sampled together")
+        cur = decimate(current_a, fs_hz, self.fs_hz)
+        vol = None if voltage_v is None else decimate(_three_phase(voltage_v, "voltage_v"), fs_hz, self.fs_hz)
         return cur, vol
 
     def draw(self, rng: np.random.Generator, n_decimated: int, fs_in_hz: float) -> dict:

@@ -53,7 +53,9 @@ def analytic_envelope(raw: np.ndarray, n: int) -> np.ndarray:
 
 @lru_cache(maxsize=16)
 def _bin_kernel(n: int, k: int) -> np.ndarray:
-    kernel = hann(n) * np.exp(-2j * np.pi * k * np.arange(n) / n) * (2.0 / hann(n).sum())
+    """Real and imaginary parts (2, n) of the Hann-weighted DFT row of bin k (real: no complex copy of x)."""
+    row = hann(n) * np.exp(-2j * np.pi * k * np.arange(n) / n) * (2.0 / hann(n).sum())
+    kernel = np.stack([row.real, row.imag])
     kernel.flags.writeable = False
     return kernel
 
@@ -61,7 +63,8 @@ def _bin_kernel(n: int, k: int) -> np.ndarray:
 def hann_bin(x: np.ndarray, k: int) -> np.ndarray:
     """:func:`hann_spectrum` at bin ``k`` alone (one dot product per channel instead of a whole FFT)."""
     x = np.asarray(x, dtype=float)
-    return x @ _bin_kernel(x.shape[-1], int(k))
+    re, im = np.moveaxis(x @ _bin_kernel(x.shape[-1], int(k)).T, -1, 0)
+    return re + 1j * im
 
 
 def spectrum_db(x: np.ndarray, fs_hz: float) -> tuple[np.ndarray, np.ndarray]:
@@ -72,15 +75,19 @@ def spectrum_db(x: np.ndarray, fs_hz: float) -> tuple[np.ndarray, np.ndarray]:
     return np.fft.rfftfreq(x.size, 1 / fs_hz), 20 * np.log10(np.maximum(mag / ref, 1e-300))
 
 
-def hann_peak(mag: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """(offset in bins, amplitude) of a line whose Hann magnitude (bins on the last axis) peaks at bin ``k``.
+def hann_peak(mag: np.ndarray, k: int | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(offset in bins, amplitude) of a line whose Hann magnitude (bins on the last axis) peaks at bin ``k``:
+    an int, an array of bins for every row, or an array with mag's number of dimensions (a bin per row).
 
     Grandke's two-bin ratio, exact for one tone in a Hann window: with α the larger neighbour over the peak,
     δ = ±(2α − 1)/(α + 1) and A = |X_k| π δ (1 − δ²)/sin(π δ) (the scalloping loss, up to 1.4 dB, undone).
     """
     mag = np.asarray(mag, dtype=float)
-    k = int(np.clip(k, 1, mag.shape[-1] - 2))
-    peak, left, right = mag[..., k], mag[..., k - 1], mag[..., k + 1]
+    k = np.clip(k, 1, mag.shape[-1] - 2)
+    if np.ndim(k) == mag.ndim > 1:
+        peak, left, right = (np.take_along_axis(mag, k + d, axis=-1) for d in (0, -1, 1))
+    else:
+        peak, left, right = mag[..., k], mag[..., k - 1], mag[..., k + 1]
     side = np.where(right >= left, 1.0, -1.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         alpha = np.where(peak > 0, np.maximum(left, right) / peak, 0.0)

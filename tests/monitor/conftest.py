@@ -1,0 +1,85 @@
+"""Windows for the monitor tests: synthetic motor currents with known content, and simulated runs (shared)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from monitor.window import Asset, Window
+from sim import motor as mot
+from sim.params import OperatingPoint
+from sim.presets import get_preset
+from sim.sensor import SensorModel
+from sim.simulate import SolverOptions, simulate
+
+PAPER = get_preset("paper")
+PHASE_SHIFTS = np.array([0.0, -2 * np.pi / 3, 2 * np.pi / 3])
+
+#: Simulated points (MODEL.md 9 with the in-phase preset): label → operating point.
+SIM_POINTS = {
+    "chaotic": OperatingPoint(damping_ratio=0.02, wear_um=15.0),
+    "period_2": OperatingPoint(damping_ratio=0.14, wear_um=15.0),
+    "default": OperatingPoint(),
+}
+
+
+@pytest.fixture(scope="session")
+def asset() -> Asset:
+    return Asset.from_preset(PAPER)
+
+
+def motor_signals(*, slip: float = 0.036, f0_hz: float = 50.0, voltage_v: float = 380.0,
+                  am: dict[float, float] | None = None, t0_s: float = 0.0, duration_s: float = 1.0,
+                  fs_hz: float = 10000.0) -> tuple[np.ndarray, np.ndarray, float]:
+    """Three-phase current (n, 3) and line voltages (n, 3) of the paper motor at ``slip`` (its T-circuit),
+    amplitude-modulated at r × f_mesh with index m for each {r: m} in ``am``; the mesh frequency is returned.
+    ``t0_s`` starts the same stationary signal later (another supply phase at the window's start)."""
+    m = mot.at_frequency(PAPER.motor, f0_hz)
+    point = mot.circuit(m, slip, voltage_v)
+    fm = PAPER.gear.sun_teeth * (1 - slip) * f0_hz / m.pole_pairs
+    t = np.arange(int(round(duration_s * fs_hz)))[:, None] / fs_hz + t0_s
+    envelope = np.ones_like(t)
+    for k, (r, index) in enumerate((am or {}).items()):
+        envelope = envelope + index * np.cos(2 * np.pi * r * fm * t + 0.7 * k)
+    theta = 2 * np.pi * f0_hz * t + PHASE_SHIFTS
+    current = math.sqrt(2) * point.stator_current_a * envelope * np.cos(theta + np.angle(point.stator_current))
+    phase_v = math.sqrt(2 / 3) * voltage_v * np.cos(theta)
+    return current, phase_v - np.roll(phase_v, -1, axis=1), fm
+
+
+@pytest.fixture(scope="session")
+def make_window(asset: Asset) -> Callable[..., Window]:
+    """Window of :func:`motor_signals` with white noise at ``snr_db`` on the current (seeded), ``phases`` 3 or 1."""
+
+    def make(*, snr_db: float | None = None, seed: int = 0, phases: int = 3, with_voltage: bool = True,
+             speed_rpm: float | None = None, **signal) -> Window:
+        current, voltage, _ = motor_signals(**signal)
+        if snr_db is not None:
+            sigma = np.std(current, axis=0) * 10 ** (-snr_db / 20)
+            current = current + sigma * np.random.default_rng(seed).standard_normal(current.shape)
+        fs = signal.get("fs_hz", 10000.0)
+        return Window(current if phases == 3 else current[:, 0], voltage if with_voltage else None, fs, asset,
+                      speed_rpm)
+
+    return make
+
+
+@pytest.fixture(scope="session")
+def sim_runs():
+    """Simulated runs at 20 kHz, 1.2 s after a 0.5 s transient (shared by every monitor test module)."""
+    return {name: simulate("paper", op, duration_s=1.2, transient_s=0.5,
+                           options=SolverOptions(sample_rate_hz=20000.0)) for name, op in SIM_POINTS.items()}
+
+
+@pytest.fixture(scope="session")
+def sim_windows(sim_runs, asset):
+    """One 1 s, 10 kHz window per simulated run through a clean sensor (seed 0): name → (Window, run)."""
+    sensor = SensorModel()
+    out = {}
+    for name, run in sim_runs.items():
+        sw = sensor.windows(run.i_abc_a, run.v_ll_v, run.fs_hz, np.random.default_rng(0))[0]
+        out[name] = (Window(sw.current_a, sw.voltage_v, sw.fs_hz, asset), run)
+    return out
