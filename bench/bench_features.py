@@ -23,7 +23,7 @@ from sim.sensor import SensorModel  # noqa: E402
 from sim.simulate import SolverOptions, simulate  # noqa: E402
 
 
-def best_of(fn, repeats: int = 200) -> float:
+def timings(fn, repeats: int = 200) -> tuple[float, float]:
     """Median and best wall time (s) over ``repeats`` calls after one warm-up call."""
     fn()
     times = []
@@ -48,7 +48,7 @@ def main() -> None:
     }
     print(f"window: {sw.current_a.shape[0]} samples at {sw.fs_hz:g} Hz, {fe.get_feature_names_out().size} features")
     for label, w in cases.items():
-        med, best = best_of(lambda w=w: fe.transform([w]))
+        med, best = timings(lambda w=w: fe.transform([w]))
         print(f"features, {label:26s}: median {med * 1e3:.3f} ms, best {best * 1e3:.3f} ms")
     w = cases["three phases + voltage"]
     spec = current_spectrum(w)
@@ -60,7 +60,7 @@ def main() -> None:
         "plausibility": lambda: plausibility(w),
     }
     for label, fn in parts.items():
-        med, best = best_of(fn)
+        med, best = timings(fn)
         print(f"  {label:26s}: median {med * 1e3:.3f} ms, best {best * 1e3:.3f} ms")
 
 

@@ -7,8 +7,8 @@ not — each a machine-readable code and a sentence for a person:
 - ``too_short``: under ``min_duration_s`` or under ``min_supply_periods`` supply periods;
 - ``sample_rate_too_low``: f_s + ``max_mesh_order`` f_mesh (at synchronous speed, the highest it gets) above
   ``nyquist_fraction`` of Nyquist, so the lines of interest are not in the usable band;
-- ``clipped``: flat tops — more than ``max_clipped_fraction`` of a channel's samples piled up at its extreme
-  values (over ``clip_pile_up`` times as many as at the next value in: a rail, not quantisation);
+- ``clipped``: flat tops — more than ``max_clipped_fraction`` of a channel's samples in runs at its extreme
+  values longer than a quantised sinusoid's peak holds (a rail, not the ADC's steps);
 - ``dc_only``: a channel without AC content (dead, or DC alone);
 - ``no_fundamental``: no line carries ``min_fundamental_share`` of the current's AC power;
 - ``wrong_supply_frequency``: the fundamental is off the asset's nominal supply frequency by more than
@@ -22,6 +22,7 @@ The spectral checks (the last three) run only on finite, long enough windows wit
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,7 +67,6 @@ class QualityLimits:
     max_mesh_order: float = 2.0
     nyquist_fraction: float = 0.8
     max_clipped_fraction: float = 0.005
-    clip_pile_up: float = 4.0
     min_ac_ratio: float = 1e-3
     min_ac_rms: float = 1e-6
     min_fundamental_share: float = 0.5
@@ -105,10 +105,10 @@ def assess(window: Window, limits: QualityLimits = DEFAULT_LIMITS,
                               f"sample rate of at least {f_needed / limits.nyquist_fraction * 2:.0f} Hz, got "
                               f"{window.fs_hz:g} Hz"))
     for name, x in channels.items():
-        clipped = _clipped_fraction(x, limits.clip_pile_up)
+        clipped = _clipped_fraction(x, f_nominal, window.fs_hz)
         if np.any(clipped > limits.max_clipped_fraction):
-            reasons.append(Reason("clipped", f"{name} flat-topped: {np.max(clipped):.2%} of a channel's samples at "
-                                             f"its extreme values (limit {limits.max_clipped_fraction:.2%})"))
+            reasons.append(Reason("clipped", f"{name} flat-topped: {np.max(clipped):.2%} of a channel's samples held "
+                                             f"at its extreme values (limit {limits.max_clipped_fraction:.2%})"))
     dc = False
     for name, x in channels.items():
         ac, mean = x.std(axis=1), np.abs(x.mean(axis=1))
@@ -138,27 +138,26 @@ def assess(window: Window, limits: QualityLimits = DEFAULT_LIMITS,
     return Verdict(tuple(reasons))
 
 
-def _clipped_fraction(x: np.ndarray, pile_up: float) -> np.ndarray:
-    """Per channel (rows), the fraction of samples piled up at the channel's maximum or minimum value.
+def _clipped_fraction(x: np.ndarray, f0_hz: float, fs_hz: float) -> np.ndarray:
+    """Per channel (rows), the fraction of samples in flat tops: runs at the channel's maximum (or minimum) value
+    longer than a sampled, quantised sinusoid's own peak can hold.
 
-    A rail flattens every peak beyond it onto one value, which then holds far more samples than the next value
-    in: a pile-up is more than ``pile_up`` times the next value's count. An unclipped signal has no pile-up, even
-    quantised (the top level is the arcsine density's partly filled last bin) or exactly periodic (each value
-    repeats once a period). Returns 0 for a channel without a pile-up.
+    A sinusoid of amplitude A stays within one ADC step q of its peak for 2 √(2q/A)/(2π f0/fs) samples; a rail
+    holds it for as long as the signal is beyond it. Runs of more than twice the former (and of 3 or more) count.
+    q is read off the data (the smallest step between the values near the top; ≈ 0 for unquantised data).
     """
     out = np.zeros(x.shape[0])
     for row, values in enumerate(x):
         span = values.max() - values.min()
         if span <= 0:
             continue
-        tol = 1e-12 * span
-        for sign in (1.0, -1.0):
-            v = sign * values
+        for v in (values, -values):
             top = v.max()
-            at = v >= top - tol
-            rest = v[~at]
-            n_at = int(at.sum())
-            n_next = int(np.sum(rest >= rest.max() - tol))
-            if n_at > pile_up * n_next:
-                out[row] += n_at / values.size
+            near = np.unique(v[v >= top - 0.05 * span])
+            q = float(np.min(np.diff(near))) if near.size > 1 else 0.0
+            natural = 2 * math.sqrt(2 * q / (span / 2)) / (2 * math.pi * f0_hz / fs_hz) + 1
+            at = np.concatenate([[False], v >= top - 1e-12 * span, [False]])
+            edges = np.flatnonzero(np.diff(at.astype(np.int8)))
+            runs = edges[1::2] - edges[::2]
+            out[row] += runs[runs >= max(3.0, 2 * natural)].sum() / values.size
     return out

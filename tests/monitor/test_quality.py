@@ -1,6 +1,7 @@
 """The data-quality gate: every reason, and no refusal of good windows (synthetic, simulated, quantised)."""
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
@@ -23,11 +24,12 @@ def test_good_windows_pass(make_window, sim_windows, sim_runs, asset):
     assert codes(make_window(snr_db=60, phases=1, with_voltage=False)) == ()
     for w, _ in sim_windows.values():
         assert codes(w) == ()
-    # A 12-bit ADC's coarse steps repeat the top level every period: that is not clipping.
+    # An ADC's steps hold the top value for a few samples at every peak (more so noise-free): not clipping.
     run = sim_runs["default"]
-    coarse = SensorModel(adc_bits=12, current_range_a=50.0, voltage_range_v=800.0, current_snr_db=60.0)
-    sw = coarse.windows(run.i_abc_a, run.v_ll_v, run.fs_hz, np.random.default_rng(1))[0]
-    assert codes(Window(sw.current_a, sw.voltage_v, sw.fs_hz, asset)) == ()
+    for bits, snr_db, seed in itertools.product((12, 16), (None, 60.0), range(3)):
+        adc = SensorModel(adc_bits=bits, current_range_a=50.0, voltage_range_v=800.0, current_snr_db=snr_db)
+        sw = adc.windows(run.i_abc_a, run.v_ll_v, run.fs_hz, np.random.default_rng(seed))[0]
+        assert codes(Window(sw.current_a, sw.voltage_v, sw.fs_hz, asset)) == (), (bits, snr_db, seed)
     assert assess(make_window()).to_dict() == {"ok": True, "reasons": []}
 
 
@@ -55,12 +57,17 @@ def test_sample_rate_too_low_for_the_mesh_lines(make_window):
     assert codes(make_window(fs_hz=4000.0)) == ()
 
 
-def test_clipped_flat_tops(make_window):
+def test_clipped_flat_tops(make_window, sim_runs, asset):
     w = make_window(snr_db=60)
     rail = 0.9 * np.max(np.abs(w.current_a))
     assert codes(dataclasses.replace(w, current_a=np.clip(w.current_a, -rail, rail))) == ("clipped",)
     volts = 0.95 * np.max(w.voltage_v)
     assert codes(dataclasses.replace(w, voltage_v=np.clip(w.voltage_v, -volts, volts))) == ("clipped",)
+    # A 16-bit ADC whose ±16 A range the 11.9 A RMS (16.8 A peak) current just exceeds.
+    run = sim_runs["default"]
+    sw = SensorModel(adc_bits=16, current_range_a=16.0).windows(run.i_abc_a, None, run.fs_hz,
+                                                                 np.random.default_rng(0))[0]
+    assert codes(Window(sw.current_a, None, sw.fs_hz, asset)) == ("clipped",)
 
 
 def test_dc_only_and_dead_channels(make_window, asset):
