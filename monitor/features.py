@@ -9,7 +9,8 @@ on the motor shaft); a period-n response adds r = k/n, chaos a broadband floor (
   motor current from white noise, DC, a square wave or another supply (:mod:`monitor.plausibility`);
 - speed: slip, shaft speed and mesh frequency (:func:`monitor.analysis.estimate_speed`);
 - lines: peak levels in dB re the fundamental at f_s − r·f_mesh (folded if negative) and f_s + r·f_mesh, and in
-  the Hilbert envelope's spectrum at r·f_mesh (dB re the envelope's mean), r in ``line_ratios``;
+  the demodulated spectrum at r·f_mesh (dB re the mean modulus: the Park vector's with three phases, phase a's
+  Hilbert envelope alone — see :func:`monitor.analysis.demodulated_power_rel`), r in ``line_ratios``;
 - floors: median levels (dB re fundamental) over ``floor_band_hz``, around f_s + f_mesh (± ``mesh_band_orders``
   × f_mesh) and in the noise band (fractions ``noise_band`` of Nyquist, where the motor puts nothing), and the
   envelope's over ``floor_band_hz``; bins within ``exclude_hz`` of the fundamental are left out (window leakage);
