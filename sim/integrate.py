@@ -4,7 +4,8 @@ The solver knows nothing of gears: :func:`make_dopri5` specialises it, at import
 to one right-hand side ``rhs(t, y, p, dydt)`` (writes dy/dt into ``dydt``) and one section coordinate
 ``section(y, p) -> float``; an event is recorded each time the section coordinate crosses an integer upwards
 (for an angle-based Poincaré section that is ``Z * theta / 2π``). Specialising by closure instead of passing
-functions as arguments keeps numba's on-disk cache usable, so a second process starts without recompiling.
+functions as arguments keeps numba's on-disk cache usable (with the key of :mod:`sim.jit`), so a second
+process starts without recompiling.
 
 Coefficients, error estimator and the quartic dense output are those of Dormand & Prince (1980) and
 Shampine (1986), as in ``scipy.integrate.RK45``; the step-size controller follows Hairer, Nørsett & Wanner,
@@ -13,14 +14,12 @@ Shampine (1986), as in ``scipy.integrate.RK45``; the step-size controller follow
 
 from __future__ import annotations
 
-import hashlib
-import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
-from numba import njit
+
+from sim.jit import jit
 
 # Butcher tableau (Dormand–Prince 5(4)).
 _C2, _C3, _C4, _C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
@@ -57,7 +56,7 @@ STATUS_MESSAGES = {
 }
 
 
-@njit(cache=True)
+@jit
 def _dense(y_old, K, h, x, out):
     """Evaluate the quartic interpolant at the fraction ``x`` of the step into ``out``."""
     x2 = x * x
@@ -87,7 +86,7 @@ def make_dopri5(rhs: Callable, section: Callable) -> Callable:
       stops on the event that fills the buffer, returning that event's time and state (a return map).
     """
 
-    @njit(cache=True)
+    @jit(captured=(section,))
     def section_time(y_old, K, h, level, s_lo, s_hi, p, work):
         # Illinois regula falsi on the dense output for section(y(x)) = level, x in [0, 1].
         x_lo, x_hi = 0.0, 1.0
@@ -112,7 +111,7 @@ def make_dopri5(rhs: Callable, section: Callable) -> Callable:
                 side = -1
         return x
 
-    @njit(cache=True)
+    @jit(captured=(rhs, section))
     def integrate(y0, t0, t1, p, rtol, atol, h, h_max, fixed_step, ts0, dt_s, k0, y_out,
                   t_sec_from, sec_t, sec_y, n_sec0, stop_when_full):
         n = y0.size
@@ -235,35 +234,7 @@ def make_dopri5(rhs: Callable, section: Callable) -> Callable:
             just_rejected = False
         return status, t, y, h, k, n_sec, n_acc, n_rej, n_rhs
 
-    _pin_cache_key(section_time, section)
-    _pin_cache_key(integrate, rhs, section)
     return integrate
-
-
-def _pin_cache_key(dispatcher, *captured) -> None:
-    """Key a closure's on-disk cache on what it captured, by name and source, so other processes find it.
-
-    numba keys a closure's cache entry on the pickled closure cells, and a pickled dispatcher carries a
-    per-process uuid, so every new process would recompile. The replacement key names the captured
-    functions and hashes the source files of their packages: editing the right-hand side (or anything beside
-    it that it inlines) invalidates the entry, which numba's own per-file check would miss.
-    """
-    if not hasattr(dispatcher, "_cache"):  # NUMBA_DISABLE_JIT: plain Python, nothing to cache
-        return
-    fingerprint = hashlib.sha256(dispatcher.py_func.__code__.co_code)
-    for f in captured:
-        py = f.py_func
-        fingerprint.update(f"{py.__module__}.{py.__qualname__}".encode())
-        for source in sorted(Path(inspect.getfile(py)).parent.glob("*.py")):
-            fingerprint.update(source.read_bytes())
-    fingerprint.update(Path(__file__).read_bytes())
-    digest = fingerprint.hexdigest()
-    cache = dispatcher._cache
-
-    def index_key(sig, codegen):
-        return (sig, codegen.magic_tuple(), (digest,))
-
-    cache._index_key = index_key
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from numba import njit
-
+from sim.jit import jit
 from sim.params import GearParams
 
 #: Fraction of a base pitch over which a tooth pair's load share ramps in and out (a modelling choice [A]).
@@ -68,7 +67,7 @@ def ring_planet_geometry(g: GearParams) -> MeshGeometry:
     return MeshGeometry(2 * math.pi * r["rb_p"] / g.planet_teeth, start, end, loa, 1.0)
 
 
-@njit(cache=True)
+@jit
 def dead_zone(d: float, b: float) -> float:
     """Backlash nonlinearity f(d, b): zero inside the clearance |d| ≤ b, elastic contact outside."""
     if d > b:
@@ -78,7 +77,7 @@ def dead_zone(d: float, b: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@jit
 def _ramp(x: float) -> float:
     """Smoothstep on [0, 1]: 0 below, 1 above, C¹ in between."""
     if x <= 0.0:
@@ -88,7 +87,7 @@ def _ramp(x: float) -> float:
     return x * x * (3.0 - 2.0 * x)
 
 
-@njit(cache=True)
+@jit
 def friction(mu, load_n, phase_rad, w1, w2, start, end, pitch, arm2_offset, arm2_sign, v_eps):
     """Constant-μ sliding friction of one mesh: (torque on body 1, torque on body 2, dissipated power).
 

@@ -22,8 +22,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from sim.jit import jit
 from sim.mesh import dead_zone, friction
 
 TWO_PI = 2.0 * math.pi
@@ -134,7 +134,7 @@ def diagnostic_blocks(diag: np.ndarray, n_planets: int) -> dict[str, np.ndarray]
             for k, name in enumerate(D_BLOCKS)}
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def _mechanics(y, p, dydt, diag):
     """Evaluate dy/dt; when ``diag`` is non-empty also fill the diagnostic row (powers, energies, forces)."""
     n = p.n_planets
@@ -250,19 +250,19 @@ def _mechanics(y, p, dydt, diag):
         diag[D_E_MAGNETIC] = 0.75 * (psd * isd + psq * isq + prd * ird + prq * irq)
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def rhs(t, y, p, dydt):
     """Right-hand side dy/dt for the compiled solver (and, through ``rhs.py_func``, for scipy)."""
     _mechanics(y, p, dydt, dydt[:0])  # an empty view: no diagnostics, no allocation
 
 
-@njit(cache=True)
+@jit
 def sun_mesh_cycles(y, p):
     """Section coordinate: sun mesh phase Z_s θ_s in cycles; the section is each integer crossing."""
     return p.z_s * y[5] / TWO_PI
 
 
-@njit(cache=True)
+@jit
 def diagnostics(ys, p):
     """Diagnostic rows (see the D_* constants) for each state row of ``ys``."""
     out = np.empty((ys.shape[0], D_SCALARS + len(D_BLOCKS) * p.n_planets))
