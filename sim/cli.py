@@ -27,10 +27,23 @@ _OP_FLAGS = {
     "damping_ratio": "damping_ratio",
     "stiffness_variation": "stiffness_variation",
     "error_amplitude": "error_amplitude",
-    "friction": "friction_coefficient",
     "half_backlash": "half_backlash_um",
+    "stiffness": "stiffness_model",
+    "winding_temperature_rise": "winding_temperature_rise_c",
+    "oil_follows_temperature": "oil_follows_temperature",
 }
 _LOAD_FIELDS = ("current_a", "stator_current_a", "load_torque_nm")
+
+
+def _friction(text: str) -> tuple[str, float | None]:
+    """``--friction``: a model name, or a number (constant μ; 0 switches friction off)."""
+    names = {"xu": "xu", "benedict-kelley": "benedict_kelley"}
+    if text.lower() in names:
+        return names[text.lower()], None
+    try:
+        return "constant", float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid friction {text!r}: give xu, benedict-kelley or a number") from None
 
 
 def _add_op_flags(p: argparse.ArgumentParser) -> None:
@@ -48,15 +61,32 @@ def _add_op_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--damping-ratio", type=float, help="mesh damping ratio ζ (0.01)")
     p.add_argument("--stiffness-variation", type=float, help="mesh stiffness variation coefficient ε (0.3)")
     p.add_argument("--error-amplitude", type=float, help="transmission-error amplitude in units of b_c (0.2)")
-    p.add_argument("--friction", type=float, metavar="MU", help="tooth friction coefficient; 0 switches it off (0.05)")
+    p.add_argument("--friction", type=_friction, metavar="MODEL|MU",
+                   help="tooth friction: xu, benedict-kelley, or a constant coefficient; 0 switches it off (0.05)")
+    p.add_argument("--stiffness", choices=("fourier", "potential-energy"), type=str.lower,
+                   help="mesh stiffness model (fourier)")
     p.add_argument("--half-backlash", type=float, metavar="UM", help="initial half backlash b_0, µm (10)")
+    p.add_argument("--winding-temperature-rise", type=float, metavar="C",
+                   help="motor winding temperature rise: resistances +0.39 %%/K (0)")
+    p.add_argument("--oil-follows-temperature", action=argparse.BooleanOptionalAction, default=None,
+                   help="take the oil viscosity at the gear temperature rise (off)")
     p.add_argument("--seed", type=int, help="seed of the asymmetric planet perturbation (0)")
 
 
 def _op_from_args(args: argparse.Namespace, base: dict) -> OperatingPoint:
-    """Operating point: ``base`` (a field dict), overridden by the flags given explicitly."""
-    values = dict(base)
+    """Operating point: OperatingPoint defaults, then ``base`` (a field dict), then the flags given explicitly.
+
+    ``--friction`` sets the friction model and, for a number, the constant coefficient; a base written before
+    a field existed takes that field's default.
+    """
+    values = {**asdict(OperatingPoint()), **base}
     explicit = {f: getattr(args, flag) for flag, f in _OP_FLAGS.items() if getattr(args, flag) is not None}
+    if "stiffness_model" in explicit:
+        explicit["stiffness_model"] = explicit["stiffness_model"].replace("-", "_")
+    if args.friction is not None:
+        explicit["friction_model"], mu = args.friction
+        if mu is not None:
+            explicit["friction_coefficient"] = mu
     if any(f in explicit for f in _LOAD_FIELDS):
         values.update(dict.fromkeys(_LOAD_FIELDS))
     values.update(explicit)
@@ -313,6 +343,63 @@ def _calibrate(args: argparse.Namespace) -> int:
     path = calibrate(args.out, points=args.points, workers=args.workers, progress=update)
     bar.close()
     print(f"wrote {path}")
+
+
+def _add_wear(sub) -> None:
+    p = sub.add_parser("wear", help="Archard wear prognosis over operating hours: table, CSV, figure",
+                       description="Integrate Archard wear (Flodin–Andersson single-point form) of the sun, planet "
+                                   "and ring flanks over operating hours at one operating point, and report the "
+                                   "hours until a wear threshold.")
+    _add_op_flags(p)
+    p.add_argument("--config", type=Path, metavar="META_JSON", help="operating point and preset from a run's meta.json")
+    p.add_argument("--hours", default="0:20000", metavar="START:END", help="operating hours (0:20000)")
+    p.add_argument("--steps", type=int, default=200, help="wear steps over the range (200)")
+    p.add_argument("--threshold", type=float, default=None, metavar="UM",
+                   help="wear threshold, µm (38: the paper's replace-gear limit)")
+    p.add_argument("--wear-coefficient", type=float, metavar="M2_PER_N",
+                   help="Archard wear coefficient k_w, m²/N (the preset's: 5e-18)")
+    p.add_argument("--quasi-static", action="store_true",
+                   help="loads from the quasi-static mesh instead of a short simulated run")
+    p.add_argument("--out", type=Path, default=Path("wear"), help="output folder (wear/)")
+    p.add_argument("--no-plot", action="store_true", help="skip the figure")
+    p.set_defaults(func=_wear)
+
+
+def _wear(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from sim.presets import get_preset
+    from sim.records import load_inputs
+    from sim.wear import REPLACE_GEAR_UM, parse_hours, wear_progression, write_wear
+
+    base = load_inputs(args.config) if args.config else {}
+    op = _op_from_args(args, base.get("operating_point", {}))
+    preset = get_preset(args.preset or base.get("preset", DEFAULT_PRESET))
+    if args.wear_coefficient is not None:
+        preset = replace(preset, gear=replace(preset.gear, wear_coefficient_m2_per_n=args.wear_coefficient))
+    threshold = REPLACE_GEAR_UM if args.threshold is None else args.threshold
+    result = wear_progression(preset, op, hours=parse_hours(args.hours), steps=args.steps, threshold_um=threshold,
+                              source="quasi_static" if args.quasi_static else "simulated", seed=args.seed or 0)
+    write_wear(args.out, result)
+    if not args.no_plot:
+        from sim.plots import wear_figure
+
+        wear_figure(result, args.out / "wear.png")
+    names = list(result.depth_um)
+    print(f"Archard wear, k_w = {result.wear_coefficient_m2_per_n:.3g} m²/N, loads: {result.source}; "
+          f"maximum depth per flank, µm")
+    print(f"{'hours':>9s} " + " ".join(f"{n:>16s}" for n in names))
+    rows = np.unique(np.linspace(0, result.hours.size - 1, min(11, result.hours.size)).round().astype(int))
+    for i in rows:
+        print(f"{result.hours[i]:9.0f} " + " ".join(f"{result.depth_um[n][i]:16.2f}" for n in names))
+    if result.hours_to_threshold is not None:
+        print(f"threshold {threshold:g} µm reached after {result.hours_to_threshold:.0f} h ({result.critical_flank})")
+    elif result.hours_to_threshold_extrapolated is not None:
+        print(f"threshold {threshold:g} µm not reached by {result.hours[-1]:.0f} h; extrapolated "
+              f"{result.hours_to_threshold_extrapolated:.0f} h ({result.critical_flank})")
+    else:
+        print(f"threshold {threshold:g} µm not reached: no wear at this operating point")
+    print(f"wrote {args.out}/")
     return 0
 
 
@@ -324,6 +411,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_regime_map(sub)
     _add_compare_paper(sub)
     _add_calibrate(sub)
+    _add_wear(sub)
     return parser
 
 

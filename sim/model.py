@@ -25,15 +25,21 @@ import numpy as np
 
 from sim.jit import jit
 from sim.mesh import dead_zone, friction
+from sim.stiffness import table_stiffness
 
 TWO_PI = 2.0 * math.pi
+#: Stiffness models (integer selectors of the compiled right-hand side).
+STIFFNESS_FOURIER, STIFFNESS_POTENTIAL_ENERGY = 0, 1
+STIFFNESS_MODELS = {"fourier": STIFFNESS_FOURIER, "potential_energy": STIFFNESS_POTENTIAL_ENERGY}
 
 
 class System(NamedTuple):
     """Everything the right-hand side needs, in SI units (built by :func:`sim.simulate.build`).
 
     Per-planet data are tuples, not arrays: tuples pass by value, with no reference counting at each call —
-    that alone made the right-hand side about 1.5x faster.
+    that alone made the right-hand side about 1.5x faster. The one array, ``k_table`` (the potential-energy
+    stiffness of the sun–planet and ring–planet meshes, shape (2, n, 4), see :mod:`sim.stiffness`), is read
+    only when ``stiffness_model`` selects it.
     """
 
     # motor
@@ -64,7 +70,10 @@ class System(NamedTuple):
     c1: float
     c_drag: float
     t_load: float
-    # meshes: mean stiffness, variation, damping, half backlash, error amplitude, phase offsets (rad)
+    # meshes: stiffness model and table, mean stiffness, variation, damping, half backlash, error amplitude,
+    # phase offsets (rad)
+    stiffness_model: int
+    k_table: np.ndarray
     k_sp: float
     k_rp: float
     eps: float
@@ -79,8 +88,10 @@ class System(NamedTuple):
     sin_sp: tuple[float, ...]
     cos_rp: tuple[float, ...]
     sin_rp: tuple[float, ...]
-    # friction (constant μ) and contact geometry of each mesh type
+    # friction (model, constant μ, lubrication constants) and contact geometry of each mesh type
+    friction_model: int
     mu: float
+    lube: tuple[float, ...]
     v_eps: float
     pitch_sp: float
     start_sp: float
@@ -176,8 +187,11 @@ def _mechanics(y, p, dydt, diag):
         # Sun–planet mesh: cos/sin of (φ_s − offset) by rotation, one sincos per call.
         c = cph * p.cos_sp[i] + sph * p.sin_sp[i]
         s = sph * p.cos_sp[i] - cph * p.sin_sp[i]
-        k = p.k_sp * (1.0 + p.eps * c)
-        dk = -p.k_sp * p.eps * s
+        if p.stiffness_model == STIFFNESS_FOURIER:
+            k = p.k_sp * (1.0 + p.eps * c)
+            dk = -p.k_sp * p.eps * s
+        else:
+            k, dk = table_stiffness(p.k_table[0], (phi_s - p.off_sp[i]) / TWO_PI)
         de = p.e_a * c
         d = u_sp - p.e_a * s
         f = dead_zone(d, p.b_sp)
@@ -186,16 +200,19 @@ def _mechanics(y, p, dydt, diag):
         torque_sun += -p.rb_s * force_sp + p.z_s * (de * force_sp - 0.5 * dk * f * f)
         torque_p = p.rb_p * force_sp - p.c_drag * wp
         if f != 0.0:
-            tf1, tf2, pf = friction(p.mu, abs(force_sp), phi_s - p.off_sp[i], ws, wp, p.start_sp, p.end_sp,
-                                    p.pitch_sp, p.arm2_sp, -1.0, p.v_eps)
+            tf1, tf2, pf = friction(p.friction_model, p.mu, abs(force_sp), phi_s - p.off_sp[i], ws, wp, p.start_sp,
+                                    p.end_sp, p.pitch_sp, p.arm2_sp, -1.0, p.v_eps, p.lube)
             torque_sun += tf1
             torque_p += tf2
             p_friction += pf
         # Ring–planet mesh.
         c = cph * p.cos_rp[i] + sph * p.sin_rp[i]
         s = sph * p.cos_rp[i] - cph * p.sin_rp[i]
-        k_r = p.k_rp * (1.0 + p.eps * c)
-        dk_r = -p.k_rp * p.eps * s
+        if p.stiffness_model == STIFFNESS_FOURIER:
+            k_r = p.k_rp * (1.0 + p.eps * c)
+            dk_r = -p.k_rp * p.eps * s
+        else:
+            k_r, dk_r = table_stiffness(p.k_table[1], (phi_s - p.off_rp[i]) / TWO_PI)
         de_r = p.e_a * c
         d_r = u_sr - u_sp - p.e_a * s
         f_r = dead_zone(d_r, p.b_rp)
@@ -205,8 +222,8 @@ def _mechanics(y, p, dydt, diag):
         torque_p -= p.rb_p * force_rp
         torque_ring += p.rb_r * force_rp
         if f_r != 0.0:
-            tf1, tf2, pf = friction(p.mu, abs(force_rp), phi_s - p.off_rp[i], wp, wr, p.start_rp, p.end_rp,
-                                    p.pitch_rp, p.arm2_rp, 1.0, p.v_eps)
+            tf1, tf2, pf = friction(p.friction_model, p.mu, abs(force_rp), phi_s - p.off_rp[i], wp, wr, p.start_rp,
+                                    p.end_rp, p.pitch_rp, p.arm2_rp, 1.0, p.v_eps, p.lube)
             torque_p += tf1
             torque_ring += tf2
             p_friction += pf

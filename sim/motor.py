@@ -42,6 +42,19 @@ class CircuitPoint:
         return math.cos(np.angle(self.stator_current))  # voltage phasor is real
 
 
+#: Temperature coefficient of copper resistance near 20 °C, 1/K.
+COPPER_RESISTANCE_PER_K = 0.0039
+
+
+def with_winding_temperature(m: MotorParams, rise_c: float) -> MotorParams:
+    """The motor with both resistances at a winding temperature ``rise_c`` above their reference values."""
+    if rise_c == 0.0:
+        return m
+    f = 1.0 + COPPER_RESISTANCE_PER_K * rise_c
+    return replace(m, stator_resistance_ohm=m.stator_resistance_ohm * f,
+                   rotor_resistance_ohm=m.rotor_resistance_ohm * f)
+
+
 def synchronous_speed_rad_s(m: MotorParams) -> float:
     return 2 * math.pi * m.supply_frequency_hz / m.pole_pairs
 

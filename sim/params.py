@@ -69,6 +69,16 @@ class GearParams:
     inertias). Thermal backlash change follows MODEL.md 3.2: gears at the temperature rise, the carrier/housing
     at ``housing_temperature_ratio`` times it; ``ring_thermal_sign`` = +1 keeps the physical sign (ring–planet
     clearance opens with heat), −1 applies it as a reduction as the paper implies.
+
+    Materials and lubricant (MODEL.md 4): steel E, ν; ``oil_viscosity_mpa_s`` is the inlet dynamic viscosity
+    at the reference oil temperature (40 mPa·s ≈ ISO VG 46 at 40 °C) and, when the operating point lets the
+    oil follow the gear temperature, η = η_0 exp(−β ΔT) with β = ``oil_viscosity_temperature_coefficient_per_k``
+    (0.032 /K fits ISO VG 46 mineral oil, 46 cSt at 40 °C and 6.8 cSt at 100 °C; Reynolds' exponential law
+    [A]); ``surface_roughness_um`` is the RMS composite roughness. ``bore_radius_ratio`` (r_int / r_f) and
+    ``stiffness_smoothing_cycles`` belong to the potential-energy stiffness (:mod:`sim.stiffness`).
+    ``wear_coefficient_m2_per_n`` is the Archard coefficient of mild lubricated steel wear, 5e-18 m²/N: the
+    order of magnitude Flodin & Andersson (Wear 207, 1997) work with (MODEL.md 3.6, not verified against the
+    paper [U]); wear predictions scale with it.
     """
 
     sun_teeth: int = 28
@@ -98,6 +108,14 @@ class GearParams:
     mesh_frequency_ratio: float | None = None
     reference_speed_rpm: float = 1440.0
     sliding_velocity_smoothing_m_per_s: float = 1e-3
+    youngs_modulus_pa: float = 206e9
+    poisson_ratio: float = 0.3
+    oil_viscosity_mpa_s: float = 40.0
+    oil_viscosity_temperature_coefficient_per_k: float = 0.032
+    surface_roughness_um: float = 0.4
+    bore_radius_ratio: float = 0.5
+    stiffness_smoothing_cycles: float = 0.01
+    wear_coefficient_m2_per_n: float = 5e-18
 
     def __post_init__(self) -> None:
         _check(self, "sun_teeth", 12, 400)
@@ -130,6 +148,14 @@ class GearParams:
         if self.ring_thermal_sign not in (-1, 1):
             raise ParameterError(f"GearParams.ring_thermal_sign = {self.ring_thermal_sign!r} must be -1 or +1")
         _check(self, "mesh_frequency_ratio", 0.0, 20.0, lo_open=True)
+        _check(self, "youngs_modulus_pa", 1e9, 1e12)
+        _check(self, "poisson_ratio", 0.0, 0.5, lo_open=True)
+        _check(self, "oil_viscosity_mpa_s", 0.1, 1e5)
+        _check(self, "oil_viscosity_temperature_coefficient_per_k", 0.0, 0.2)
+        _check(self, "surface_roughness_um", 0.0, 10.0)
+        _check(self, "bore_radius_ratio", 0.05, 0.95)
+        _check(self, "stiffness_smoothing_cycles", 1e-3, 0.1)
+        _check(self, "wear_coefficient_m2_per_n", 0.0, 1e-12)
 
 
 @dataclass(frozen=True)
@@ -143,7 +169,18 @@ class OperatingPoint:
 
     ``error_amplitude`` is the static transmission-error amplitude in units of the length scale b_c;
     ``half_backlash_um`` is b_0, the paper's "tooth side gap" (decision 5); ``wear_um`` opens each mesh's
-    half backlash by the same amount (MODEL.md 3.2).
+    half backlash by the same amount (MODEL.md 3.2) and, with the potential-energy stiffness, thins the teeth.
+
+    Models: ``friction_model`` "constant" uses ``friction_coefficient`` (0 switches friction off), "xu" and
+    "benedict_kelley" compute μ per tooth pair (:mod:`sim.mesh`); ``stiffness_model`` "fourier" is
+    k_m (1 + ε cos φ) with ε = ``stiffness_variation``, "potential_energy" the tabulated PE stiffness
+    (:mod:`sim.stiffness`; ``stiffness_variation`` is then unused).
+
+    Temperature: ``temperature_rise_c`` is the gears' rise and acts on the backlash; with
+    ``oil_follows_temperature`` the oil is taken at the same rise and its viscosity falls (GearParams). The
+    motor windings have their own knob, ``winding_temperature_rise_c``: the gear temperature says nothing
+    about the motor's, so it is separate and 0 by default; both resistances rise by 0.39 %/K (copper; an
+    aluminium cage, 0.40 %/K, is within the same figure).
     """
 
     current_a: float | None = 10.0
@@ -157,6 +194,10 @@ class OperatingPoint:
     error_amplitude: float = 0.2
     friction_coefficient: float = 0.05
     half_backlash_um: float = 10.0
+    friction_model: Literal["constant", "xu", "benedict_kelley"] = "constant"
+    stiffness_model: Literal["fourier", "potential_energy"] = "fourier"
+    winding_temperature_rise_c: float = 0.0
+    oil_follows_temperature: bool = False
 
     def __post_init__(self) -> None:
         given = [n for n in ("current_a", "stator_current_a", "load_torque_nm") if getattr(self, n) is not None]
@@ -175,6 +216,14 @@ class OperatingPoint:
         _check(self, "error_amplitude", 0.0, 100.0)
         _check(self, "friction_coefficient", 0.0, 0.5)
         _check(self, "half_backlash_um", 0.0, 1000.0)
+        _check(self, "winding_temperature_rise_c", -100.0, 300.0)
+        for name, allowed in (("friction_model", ("constant", "xu", "benedict_kelley")),
+                              ("stiffness_model", ("fourier", "potential_energy"))):
+            if getattr(self, name) not in allowed:
+                raise ParameterError(f"OperatingPoint.{name} = {getattr(self, name)!r} must be one of {allowed}")
+        if not isinstance(self.oil_follows_temperature, bool):
+            raise ParameterError(
+                f"OperatingPoint.oil_follows_temperature = {self.oil_follows_temperature!r} must be true or false")
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,9 @@
   a carrier at ambient temperature (thermal growth of the gears closes the sun–planet clearance and opens
   the ring–planet one).
 
+Version 0.2 adds the material, lubricant and wear parameters of GearParams (MODEL.md 4 defaults); the
+numbers of 0.1 are unchanged.
+
 Inertias follow Chaari, Fakhfakh & Haddar (2006) for 30/20/70, m = 2 mm; for the 28-tooth sun and 68-tooth
 ring they are rescaled as a solid disc (∝ r⁴) and a thin rim (∝ r³) [A].
 """
@@ -19,7 +22,7 @@ from sim.params import GearParams, MotorParams, ParameterError, Preset
 PRESETS: dict[str, Preset] = {
     "paper": Preset(
         name="paper",
-        version="0.1",
+        version="0.2",
         description="Option B (inertia-scaled surrogate, mesh frequency ratio 1.5), in-phase planets 28/20/68, "
                     "N = 4; fitted effective thermal coefficient 1e-5 /K on both meshes (preliminary).",
         motor=MotorParams(),
@@ -32,7 +35,7 @@ PRESETS: dict[str, Preset] = {
     ),
     "steel": Preset(
         name="steel",
-        version="0.1",
+        version="0.2",
         description="Physical steel values: physical inertias, steel gears hot in a cold carrier, physical sign "
                     "of the ring-planet thermal clearance.",
         motor=MotorParams(),

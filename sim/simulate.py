@@ -10,11 +10,12 @@ import numpy as np
 from sim import motor as mot
 from sim.backlash import half_backlash
 from sim.integrate import STATUS_MESSAGES, Trajectory, make_dopri5, solve
-from sim.mesh import base_radii_m, ring_planet_geometry, sun_planet_geometry
+from sim.mesh import FRICTION_MODELS, Lubrication, base_radii_m, ring_planet_geometry, sun_planet_geometry
 from sim.model import (
     D_I_SD,
     D_I_SQ,
     D_TORQUE_E,
+    STIFFNESS_MODELS,
     Index,
     System,
     diagnostic_blocks,
@@ -24,6 +25,7 @@ from sim.model import (
 )
 from sim.params import OperatingPoint, ParameterError, Preset
 from sim.presets import get_preset
+from sim.stiffness import mesh_stiffness
 
 integrate_gear = make_dopri5(rhs, sun_mesh_cycles)
 
@@ -81,7 +83,7 @@ def _resolve_load(m: mot.MotorParams, op: OperatingPoint, events: list[dict]) ->
 def build(preset: Preset | str, op: OperatingPoint, *, seed: int = 0) -> Model:
     """Resolve the operating point and compile the model constants; physical events go to ``events``."""
     preset = get_preset(preset) if isinstance(preset, str) else preset
-    m, g = preset.motor, preset.gear
+    m, g = mot.with_winding_temperature(preset.motor, op.winding_temperature_rise_c), preset.gear
     events: list[dict] = []
     n = g.planets
     rb_s, rb_p, rb_r = base_radii_m(g)
@@ -112,8 +114,17 @@ def build(preset: Preset | str, op: OperatingPoint, *, seed: int = 0) -> Model:
     i_s, i_p, i_r = (scale * x for x in (g.sun_inertia_kgm2, g.planet_inertia_kgm2, g.ring_inertia_kgm2))
     m_sp = _mass_eq(i_s, rb_s, i_p, rb_p)
     m_rp = _mass_eq(i_p, rb_p, i_r, rb_r)
-    c_sp = 2 * op.damping_ratio * math.sqrt(g.sun_planet_stiffness_n_per_m * m_sp)
-    c_rp = 2 * op.damping_ratio * math.sqrt(g.ring_planet_stiffness_n_per_m * m_rp)
+    # Mesh stiffness: the Fourier form on the preset's means, or the PE tables (the damping follows the mean
+    # in use; the Option B scaling above stays on the preset's nominal value, a property of the preset).
+    if op.stiffness_model == "potential_energy":
+        pe = [mesh_stiffness(g, mesh, op.wear_um * 1e-6) for mesh in ("sp", "rp")]
+        k_sp, k_rp = (x.mean_n_per_m for x in pe)
+        k_table = np.stack([x.table for x in pe])
+    else:
+        k_sp, k_rp = g.sun_planet_stiffness_n_per_m, g.ring_planet_stiffness_n_per_m
+        k_table = np.zeros((2, 1, 4))
+    c_sp = 2 * op.damping_ratio * math.sqrt(k_sp * m_sp)
+    c_rp = 2 * op.damping_ratio * math.sqrt(k_rp * m_rp)
     # Shaft damping from a damping ratio on the two-inertia mode each shaft sees (gear train reflected).
     cluster_at_sun = i_s + n * i_p * (rb_s / rb_p) ** 2 + i_r * (rb_s / rb_r) ** 2
     j_motor_side = _series(m.rotor_inertia_kgm2, cluster_at_sun + g.load_inertia_kgm2 * (rb_s / rb_r) ** 2)
@@ -128,6 +139,7 @@ def build(preset: Preset | str, op: OperatingPoint, *, seed: int = 0) -> Model:
     off_sp, off_rp = _phase_offsets(g)
     geo_sp, geo_rp = sun_planet_geometry(g), ring_planet_geometry(g)
     e_a = op.error_amplitude * g.length_scale_m
+    viscosity = oil_viscosity_mpa_s(g, op)
     ls, lr = m.stator_leakage_h + m.magnetizing_h, m.rotor_leakage_h + m.magnetizing_h
 
     system = System(
@@ -138,17 +150,19 @@ def build(preset: Preset | str, op: OperatingPoint, *, seed: int = 0) -> Model:
         n_planets=n, z_s=float(g.sun_teeth), rb_s=rb_s, rb_p=rb_p, rb_r=rb_r, i_s=i_s, i_p=i_p, i_r=i_r,
         i_l=g.load_inertia_kgm2, k2=g.motor_shaft_stiffness_nm_per_rad, c2=c2,
         k1=g.load_shaft_stiffness_nm_per_rad, c1=c1, c_drag=g.planet_bearing_drag_nms, t_load=t_load,
-        k_sp=g.sun_planet_stiffness_n_per_m, k_rp=g.ring_planet_stiffness_n_per_m, eps=op.stiffness_variation,
+        stiffness_model=STIFFNESS_MODELS[op.stiffness_model], k_table=k_table,
+        k_sp=k_sp, k_rp=k_rp, eps=op.stiffness_variation,
         c_sp=c_sp, c_rp=c_rp, b_sp=bl.sun_planet_m, b_rp=bl.ring_planet_m, e_a=e_a,
         off_sp=_floats(off_sp), off_rp=_floats(off_rp), cos_sp=_floats(np.cos(off_sp)),
         sin_sp=_floats(np.sin(off_sp)), cos_rp=_floats(np.cos(off_rp)), sin_rp=_floats(np.sin(off_rp)),
-        mu=op.friction_coefficient, v_eps=g.sliding_velocity_smoothing_m_per_s,
+        friction_model=FRICTION_MODELS[op.friction_model], mu=op.friction_coefficient,
+        lube=Lubrication.of(g, viscosity).astuple(), v_eps=g.sliding_velocity_smoothing_m_per_s,
         pitch_sp=geo_sp.base_pitch_m, start_sp=geo_sp.contact_start_m, end_sp=geo_sp.contact_end_m,
         arm2_sp=geo_sp.arm2_offset_m, pitch_rp=geo_rp.base_pitch_m, start_rp=geo_rp.contact_start_m,
         end_rp=geo_rp.contact_end_m, arm2_rp=geo_rp.arm2_offset_m,
     )
     y0 = _initial_state(system, m, point, w_motor, t_load, seed, g.length_scale_m)
-    w_n = math.sqrt(g.sun_planet_stiffness_n_per_m / m_sp)
+    w_n = math.sqrt(k_sp / m_sp)
     derived = {
         "load_torque_motor_nm": torque_motor, "load_torque_output_nm": t_load,
         "slip_initial": slip, "speed_initial_rpm": w_motor / TWO_PI_PER_MIN,
@@ -162,12 +176,22 @@ def build(preset: Preset | str, op: OperatingPoint, *, seed: int = 0) -> Model:
         "mesh_natural_frequency_rad_s": w_n, "mesh_frequency_ratio_initial": g.sun_teeth * w_motor / w_n,
         "mesh_damping_sp_ns_per_m": c_sp, "mesh_damping_rp_ns_per_m": c_rp,
         "shaft_damping_motor_nms": c2, "shaft_damping_load_nms": c1,
+        "mesh_stiffness_sp_mean_n_per_m": k_sp, "mesh_stiffness_rp_mean_n_per_m": k_rp,
+        "oil_viscosity_mpa_s": viscosity, "stator_resistance_ohm": m.stator_resistance_ohm,
+        "rotor_resistance_ohm": m.rotor_resistance_ohm,
         "error_amplitude_m": e_a, "contact_ratio_sun_planet": geo_sp.contact_ratio,
         "contact_ratio_ring_planet": geo_rp.contact_ratio,
         "phase_offsets_sp_rad": off_sp.tolist(), "phase_offsets_rp_rad": off_rp.tolist(),
     }
     mesh_period = TWO_PI / (g.sun_teeth * max(w_motor, 0.05 * w_sync))
     return Model(system, y0, preset, op, derived, tuple(events), mesh_period)
+
+
+def oil_viscosity_mpa_s(g, op: OperatingPoint) -> float:
+    """Inlet oil viscosity: the reference value, or Reynolds' exponential at the gear temperature rise."""
+    if not op.oil_follows_temperature:
+        return g.oil_viscosity_mpa_s
+    return g.oil_viscosity_mpa_s * math.exp(-g.oil_viscosity_temperature_coefficient_per_k * op.temperature_rise_c)
 
 
 def _floats(a: np.ndarray) -> tuple[float, ...]:

@@ -88,3 +88,49 @@ def test_solver_failure_exit_code_and_partial_data(tmp_path, monkeypatch, capsys
     assert "solver failure" in capsys.readouterr().err
     meta = json.loads((tmp_path / "meta.json").read_text())
     assert any(e["kind"] == "solver_failure" for e in meta["events"])
+
+
+def test_simulate_model_flags_reach_the_operating_point(tmp_path):
+    out = tmp_path / "xu"
+    assert main(["simulate", *SHORT, "--friction", "xu", "--stiffness", "potential-energy",
+                 "--winding-temperature-rise", "20", "--oil-follows-temperature", "--no-plot", "--out", str(out)]) == 0
+    op = json.loads((out / "meta.json").read_text())["inputs"]["operating_point"]
+    assert op["friction_model"] == "xu" and op["stiffness_model"] == "potential_energy"
+    assert op["friction_coefficient"] == 0.05 and op["winding_temperature_rise_c"] == 20.0
+    assert op["oil_follows_temperature"] is True
+    again = tmp_path / "const"
+    assert main(["simulate", "--config", str(out / "meta.json"), *SHORT, "--friction", "0.02", "--no-plot",
+                 "--out", str(again)]) == 0
+    op = json.loads((again / "meta.json").read_text())["inputs"]["operating_point"]
+    assert op["friction_model"] == "constant" and op["friction_coefficient"] == 0.02
+    assert op["stiffness_model"] == "potential_energy"  # kept from the config
+
+
+def test_wear_writes_table_csv_figure_and_time_to_threshold(tmp_path, capsys):
+    out = tmp_path / "wear"
+    assert main(["wear", "--quasi-static", "--hours", "0:3000", "--steps", "30", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "threshold 38 µm reached after" in text and "(sun)" in text
+    table = np.loadtxt(out / "wear.csv", delimiter=",", skiprows=1)
+    assert table.shape == (31, 5) and table[0, 0] == 0 and table[-1, 0] == 3000
+    assert np.all(np.diff(table[:, 1:], axis=0) >= 0)  # wear only grows
+    assert np.loadtxt(out / "wear_profile.csv", delimiter=",", skiprows=1).shape[1] == 8
+    summary = json.loads((out / "wear.json").read_text())
+    assert 2000 < summary["hours_to_threshold"] < 3000 and summary["critical_flank"] == "sun"
+    assert (out / "wear.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["wear", "--hours", "20000:0"], "hours = '20000:0'"),
+    (["wear", "--hours", "abc"], "give START:END"),
+    (["wear", "--wear-coefficient", "-1"], "GearParams.wear_coefficient_m2_per_n"),
+    (["simulate", "--friction", "oil"], "invalid friction 'oil'"),
+    (["simulate", "--stiffness", "fem"], "invalid choice: 'fem'"),
+])
+def test_bad_model_and_wear_arguments_exit_2(args, message, tmp_path, capsys):
+    try:  # argparse's own errors exit, parameter errors return
+        code = main([*args, "--quasi-static" if args[0] == "wear" else "--quiet", "--out", str(tmp_path)])
+    except SystemExit as exc:
+        code = exc.code
+    assert code == EXIT_USAGE
+    assert message in capsys.readouterr().err

@@ -33,6 +33,17 @@ def test_exactly_one_load_reading():
     assert OperatingPoint(current_a=None, stator_current_a=12.0).stator_current_a == 12.0
 
 
+def test_model_selectors_are_checked():
+    with pytest.raises(ParameterError, match="friction_model = 'xu2' must be one of"):
+        OperatingPoint(friction_model="xu2")
+    with pytest.raises(ParameterError, match="stiffness_model = 'fem' must be one of"):
+        OperatingPoint(stiffness_model="fem")
+    with pytest.raises(ParameterError, match="oil_follows_temperature"):
+        OperatingPoint(oil_follows_temperature="yes")
+    with pytest.raises(ParameterError, match="GearParams.poisson_ratio"):
+        GearParams(poisson_ratio=0.6)
+
+
 def test_gear_consistency_checks():
     with pytest.raises(ParameterError, match="ring_teeth = 70 must equal"):
         GearParams(sun_teeth=28, planet_teeth=20, ring_teeth=70)

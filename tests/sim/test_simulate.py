@@ -72,9 +72,12 @@ def test_rated_point_matches_t_circuit_at_the_mean_torque():
     assert s["stator_rms_a"] == pytest.approx(12.5, abs=0.5)
 
 
-def test_energy_balance_closes():
+@pytest.mark.parametrize("op", [OperatingPoint(), OperatingPoint(friction_model="xu"),
+                                OperatingPoint(friction_model="xu", stiffness_model="potential_energy")],
+                         ids=["constant-mu", "xu", "xu-potential-energy"])
+def test_energy_balance_closes(op):
     opts = SolverOptions(rtol=1e-8, sample_rate_hz=200000)
-    r = simulate("paper", OperatingPoint(), duration_s=0.2, transient_s=0.3, options=opts)
+    r = simulate("paper", op, duration_s=0.2, transient_s=0.3, options=opts)
     d = M.diagnostics(r.states, r.model.system)
     n = int(round(0.2 * 50)) * int(round(r.fs_hz / 50)) + 1  # whole supply periods
     t, d = r.t_s[:n], d[:n]
@@ -157,3 +160,28 @@ def test_solver_failure_is_reported_with_partial_data():
     y0[0] = np.nan
     r = simulate("paper", OperatingPoint(), duration_s=0.01, transient_s=0.0, y0=y0)
     assert not r.ok and any(e["kind"] == "solver_failure" for e in r.events)
+
+
+def test_temperature_options_act_on_resistances_and_viscosity():
+    cold = build("paper", OperatingPoint())
+    hot = build("paper", OperatingPoint(winding_temperature_rise_c=50.0, oil_follows_temperature=True))
+    m = cold.preset.motor
+    assert hot.system.r_s == pytest.approx(m.stator_resistance_ohm * 1.195)  # +0.39 %/K x 50 K
+    assert hot.system.r_r == pytest.approx(m.rotor_resistance_ohm * 1.195)
+    assert cold.derived["oil_viscosity_mpa_s"] == 40.0
+    assert hot.derived["oil_viscosity_mpa_s"] == pytest.approx(40.0 * math.exp(-0.032 * 50))  # 8.08 mPa s
+    # Hot windings: the same rotor current (the load knob) gives a little more torque at more slip.
+    assert hot.derived["slip_initial"] > cold.derived["slip_initial"]
+
+
+def test_potential_energy_stiffness_feeds_the_model():
+    fourier = build("paper", OperatingPoint())
+    pe = build("paper", OperatingPoint(stiffness_model="potential_energy", wear_um=0.0))
+    worn = build("paper", OperatingPoint(stiffness_model="potential_energy", wear_um=50.0))
+    assert fourier.system.stiffness_model == 0 and pe.system.stiffness_model == 1
+    assert pe.system.k_table.shape == (2, 256, 4)
+    assert pe.derived["mesh_stiffness_sp_mean_n_per_m"] == pytest.approx(3.29e8, rel=0.01)
+    assert worn.derived["mesh_stiffness_sp_mean_n_per_m"] < pe.derived["mesh_stiffness_sp_mean_n_per_m"]
+    # The damping follows the mean stiffness in use (ζ fixed).
+    ratio = pe.derived["mesh_damping_sp_ns_per_m"] / fourier.derived["mesh_damping_sp_ns_per_m"]
+    assert ratio == pytest.approx(math.sqrt(pe.system.k_sp / fourier.system.k_sp))

@@ -1,0 +1,61 @@
+"""Cost per accepted step of each physics model on the compiled solver (the table of README's performance notes).
+
+Rows: the friction models (constant μ, Xu, Benedict–Kelley) with the Fourier stiffness, and the tabulated
+potential-energy stiffness with constant μ and with Xu friction; default preset and operating point otherwise,
+rtol 1e-6, max step T_mesh/40, from each model's own settled state (0.5 s). JIT excluded (warm-up run first);
+each row is the best of ``--repeat`` runs, since a shared machine's noise only ever adds time. Steps differ
+between models (friction and contact kinks cost rejected steps), so both µs/step and wall per simulated second
+are printed.
+
+    python bench/bench_physics.py [--span 1.0] [--repeat 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from sim.integrate import solve
+from sim.params import OperatingPoint
+from sim.simulate import build, integrate_gear, tolerances
+
+MODELS = {
+    "constant mu, Fourier": OperatingPoint(),
+    "Xu, Fourier": OperatingPoint(friction_model="xu"),
+    "Benedict-Kelley, Fourier": OperatingPoint(friction_model="benedict_kelley"),
+    "constant mu, PE table": OperatingPoint(stiffness_model="potential_energy"),
+    "Xu, PE table": OperatingPoint(friction_model="xu", stiffness_model="potential_energy"),
+}
+
+
+def run(op: OperatingPoint, span: float, repeat: int, rtol: float = 1e-6) -> dict:
+    model = build("paper", op)
+    r, a = tolerances(model, rtol)
+    kw = dict(rtol=r, atol=a, h_max=model.mesh_period_s / 40, sample_dt=1 / 20000)
+    y = solve(integrate_gear, model.y0, 0.0, 0.5, model.system, **kw).y_end  # settled state, and JIT warm-up
+    best = None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        tr = solve(integrate_gear, y, 0.0, span, model.system, **kw)
+        wall = time.perf_counter() - t0
+        if best is None or wall < best["wall_s"]:
+            best = {"wall_s": wall, "steps": tr.n_accepted, "rejected": tr.n_rejected, "rhs": tr.n_rhs}
+    return best
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--span", type=float, default=1.0, help="simulated seconds per run")
+    ap.add_argument("--repeat", type=int, default=5, help="runs per model (best taken)")
+    args = ap.parse_args()
+    print(f"paper preset, default operating point; rtol 1e-6, max step T_mesh/40; {args.span:g} s simulated, "
+          f"best of {args.repeat}")
+    print(f"{'model':26s} {'wall/sim-s':>10s} {'steps':>7s} {'rejected':>8s} {'us/step':>8s} {'ns/RHS':>7s}")
+    for name, op in MODELS.items():
+        r = run(op, args.span, args.repeat)
+        print(f"{name:26s} {r['wall_s'] / args.span:10.4f} {r['steps']:7d} {r['rejected']:8d} "
+              f"{1e6 * r['wall_s'] / r['steps']:8.2f} {1e9 * r['wall_s'] / r['rhs']:7.0f}")
+
+
+if __name__ == "__main__":
+    main()
