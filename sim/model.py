@@ -25,7 +25,7 @@ import numpy as np
 
 from sim.jit import jit
 from sim.mesh import dead_zone, friction
-from sim.stiffness import table_stiffness
+from sim.stiffness import TABLE_POINTS, table_stiffness
 
 TWO_PI = 2.0 * math.pi
 #: Stiffness models (integer selectors of the compiled right-hand side).
@@ -38,7 +38,7 @@ class System(NamedTuple):
 
     Per-planet data are tuples, not arrays: tuples pass by value, with no reference counting at each call —
     that alone made the right-hand side about 1.5x faster. The one array, ``k_table`` (the potential-energy
-    stiffness of the sun–planet and ring–planet meshes, shape (2, n, 4), see :mod:`sim.stiffness`), is read
+    stiffness tables of the sun–planet then the ring–planet mesh, flat, see :mod:`sim.stiffness`), is read
     only when ``stiffness_model`` selects it.
     """
 
@@ -191,7 +191,7 @@ def _mechanics(y, p, dydt, diag):
             k = p.k_sp * (1.0 + p.eps * c)
             dk = -p.k_sp * p.eps * s
         else:
-            k, dk = table_stiffness(p.k_table[0], (phi_s - p.off_sp[i]) / TWO_PI)
+            k, dk = table_stiffness(p.k_table, (phi_s - p.off_sp[i]) / TWO_PI)
         de = p.e_a * c
         d = u_sp - p.e_a * s
         f = dead_zone(d, p.b_sp)
@@ -212,7 +212,7 @@ def _mechanics(y, p, dydt, diag):
             k_r = p.k_rp * (1.0 + p.eps * c)
             dk_r = -p.k_rp * p.eps * s
         else:
-            k_r, dk_r = table_stiffness(p.k_table[1], (phi_s - p.off_rp[i]) / TWO_PI)
+            k_r, dk_r = table_stiffness(p.k_table, (phi_s - p.off_rp[i]) / TWO_PI, TABLE_POINTS)
         de_r = p.e_a * c
         d_r = u_sr - u_sp - p.e_a * s
         f_r = dead_zone(d_r, p.b_rp)

@@ -152,14 +152,14 @@ def wear_figure(result, path: Path) -> Path:
         ax.axvline(result.hours_to_threshold, color="0.5", ls=":", lw=0.8)
     title = (f"{result.hours_to_threshold:.0f} h to threshold ({result.critical_flank.replace('_', ' ')})"
              if result.hours_to_threshold is not None else "threshold not reached in range")
+    title += f"; k_w {result.wear_coefficient_m2_per_n:.2g} m²/N, loads {result.source.replace('_', '-')}"
     ax.set(xlabel="operating hours", ylabel="maximum wear depth (µm)", title=title)
     ax.legend(fontsize=8)
     for name, rho in result.profile_rho_m.items():
         line, = bx.plot(1e3 * rho, result.profile_um[name], label=name.replace("_", " "))
         bx.axvline(1e3 * result.pitch_rho_m[name], color=line.get_color(), ls=":", lw=0.7)
     bx.set(xlabel="roll distance on the flank ρ (mm; dotted: pitch point)", ylabel="wear depth (µm)",
-           title=f"Wear profile along the flank after {result.hours[-1]:.0f} h "
-                 f"(k_w {result.wear_coefficient_m2_per_n:.2g} m²/N, loads {result.source.replace('_', '-')})")
+           title=f"Wear profile along the flank after {result.hours[-1]:.0f} h")
     bx.legend(fontsize=8)
     path = Path(path)
     fig.savefig(path, dpi=110)

@@ -119,10 +119,10 @@ def build(preset: Preset | str, op: OperatingPoint, *, seed: int = 0) -> Model:
     if op.stiffness_model == "potential_energy":
         pe = [mesh_stiffness(g, mesh, op.wear_um * 1e-6) for mesh in ("sp", "rp")]
         k_sp, k_rp = (x.mean_n_per_m for x in pe)
-        k_table = np.stack([x.table for x in pe])
+        k_table = np.concatenate([x.table.ravel() for x in pe])
     else:
         k_sp, k_rp = g.sun_planet_stiffness_n_per_m, g.ring_planet_stiffness_n_per_m
-        k_table = np.zeros((2, 1, 4))
+        k_table = np.zeros(1)
     c_sp = 2 * op.damping_ratio * math.sqrt(k_sp * m_sp)
     c_rp = 2 * op.damping_ratio * math.sqrt(k_rp * m_rp)
     # Shaft damping from a damping ratio on the two-inertia mode each shaft sees (gear train reflected).

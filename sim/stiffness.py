@@ -229,7 +229,8 @@ class MeshStiffness:
     def __call__(self, phase_cycles) -> tuple[np.ndarray, np.ndarray]:
         """(k, dk/dφ) of the table at phases in cycles (φ = 2π x), vectorised over the compiled lookup."""
         x = np.atleast_1d(np.asarray(phase_cycles, dtype=float))
-        out = np.array([table_stiffness(self.table, v) for v in x])
+        flat = self.table.ravel()
+        out = np.array([table_stiffness(flat, v) for v in x])
         return out[:, 0], out[:, 1]
 
 
@@ -255,11 +256,13 @@ def mesh_stiffness(g: GearParams, mesh: str, wear_m: float = 0.0) -> MeshStiffne
 
 
 @jit(inline="always")
-def table_stiffness(table, phase_cycles):
-    """(k, dk/dφ) from a Hermite table at a phase in cycles; dk/dφ is the interpolant's own derivative."""
-    n = table.shape[0]
+def table_stiffness(table, phase_cycles, first=0):
+    """(k, dk/dφ) from a flat Hermite table (``n`` intervals of 4 coefficients from row ``first``, see
+    :attr:`MeshStiffness.table`) at a phase in cycles; dk/dφ is the interpolant's own derivative."""
+    n = TABLE_POINTS
     u = (phase_cycles - math.floor(phase_cycles)) * n
     i = min(int(u), n - 1)
     t = u - i
-    a, b, c, d = table[i, 0], table[i, 1], table[i, 2], table[i, 3]
+    j = 4 * (first + i)
+    a, b, c, d = table[j], table[j + 1], table[j + 2], table[j + 3]
     return a + t * (b + t * (c + t * d)), (b + t * (2.0 * c + 3.0 * t * d)) * (n / (2.0 * math.pi))

@@ -179,7 +179,7 @@ def test_potential_energy_stiffness_feeds_the_model():
     pe = build("paper", OperatingPoint(stiffness_model="potential_energy", wear_um=0.0))
     worn = build("paper", OperatingPoint(stiffness_model="potential_energy", wear_um=50.0))
     assert fourier.system.stiffness_model == 0 and pe.system.stiffness_model == 1
-    assert pe.system.k_table.shape == (2, 256, 4)
+    assert pe.system.k_table.shape == (2 * 256 * 4,)
     assert pe.derived["mesh_stiffness_sp_mean_n_per_m"] == pytest.approx(3.29e8, rel=0.01)
     assert worn.derived["mesh_stiffness_sp_mean_n_per_m"] < pe.derived["mesh_stiffness_sp_mean_n_per_m"]
     # The damping follows the mean stiffness in use (ζ fixed).
