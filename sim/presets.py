@@ -1,15 +1,16 @@
 """The presets, in one place and versioned: bump a preset's version whenever one of its numbers changes.
 
 - ``paper``: the stand-in for the seed paper's lost Table 1 — Option B of MODEL.md 4 (gear inertias scaled so
-  the mesh frequency sits at 1.5 times the mesh natural frequency at 1440 rpm), in-phase planets 28/20/68
+  the mesh frequency sits at 1.2 times the mesh natural frequency at 1440 rpm), in-phase planets 28/20/68
   with N = 4 (decision 9), and a *fitted effective* thermal coefficient applied as a reduction to both meshes
-  (decision 10). Status: preliminary; the calibration against the paper's sweeps is a separate step.
+  (decision 10). The ratio 1.2 is `epg calibrate`'s choice (docs/calibration/calibration.md): of the candidates
+  that show all four regimes, it is the one whose weakest regime-distinguishing current line is strongest.
 - ``steel``: plain physical values — physical inertias (mesh frequency far below resonance), steel gears in
   a carrier at ambient temperature (thermal growth of the gears closes the sun–planet clearance and opens
   the ring–planet one).
 
 Version 0.2 adds the material, lubricant and wear parameters of GearParams (MODEL.md 4 defaults); the
-numbers of 0.1 are unchanged.
+numbers of 0.1 are unchanged. Version 0.3 of ``paper``: mesh frequency ratio 1.5 → 1.2 (calibration).
 
 Inertias follow Chaari, Fakhfakh & Haddar (2006) for 30/20/70, m = 2 mm; for the 28-tooth sun and 68-tooth
 ring they are rescaled as a solid disc (∝ r⁴) and a thin rim (∝ r³) [A].
@@ -22,12 +23,12 @@ from sim.params import GearParams, MotorParams, ParameterError, Preset
 PRESETS: dict[str, Preset] = {
     "paper": Preset(
         name="paper",
-        version="0.2",
-        description="Option B (inertia-scaled surrogate, mesh frequency ratio 1.5), in-phase planets 28/20/68, "
-                    "N = 4; fitted effective thermal coefficient 1e-5 /K on both meshes (preliminary).",
+        version="0.3",
+        description="Option B (inertia-scaled surrogate, mesh frequency ratio 1.2, chosen by `epg calibrate`), "
+                    "in-phase planets 28/20/68, N = 4; fitted effective thermal coefficient 1e-5 /K on both meshes.",
         motor=MotorParams(),
         gear=GearParams(
-            mesh_frequency_ratio=1.5,
+            mesh_frequency_ratio=1.2,
             gear_expansion_per_k=1.0e-5,
             housing_expansion_per_k=0.0,
             ring_thermal_sign=-1,

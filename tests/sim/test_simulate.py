@@ -17,12 +17,18 @@ from sim.spectrum import line_level_db, spectrum_db
 #: controller alone sets the accuracy. (Friction's smoothed sign at the pitch point and the load-share jumps of
 #: the rectangular contact pattern are kinks the controller meets by rejecting steps; accuracy there is checked
 #: by the energy balance instead.)
-NO_IMPACT = OperatingPoint(current_a=40.0, error_amplitude=0.05, friction_coefficient=0.0)
+NO_IMPACT = OperatingPoint(current_a=30.0, error_amplitude=0.05, stiffness_variation=0.1, friction_coefficient=0.0)
+
+
+#: A periodic point of the default preset (period-2 at ζ = 0.18, all planets loaded): the mesh lines of a
+#: periodic response stand on a quiet floor; in a chaotic one (the 10 A baseline is chaotic or uncertain with
+#: floating planets) the broadband floor rises around them, which the classifier reads, not this test.
+PERIODIC = OperatingPoint(damping_ratio=0.18)
 
 
 @pytest.fixture(scope="module")
 def default_run():
-    return simulate("paper", OperatingPoint(), duration_s=1.0, transient_s=1.0)
+    return simulate("paper", PERIODIC, duration_s=1.0, transient_s=1.0)
 
 
 def _deflection_sp1(ys, p):
@@ -98,8 +104,8 @@ def _sideband_prominence(r, harmonics=(1, 2)):
 def test_mesh_sidebands_reach_the_stator_current_and_vanish_without_excitation(default_run):
     on = _sideband_prominence(default_run)
     assert all(prom >= 20 for _, prom in on.values()), on
-    off = _sideband_prominence(simulate("paper", OperatingPoint(stiffness_variation=0, error_amplitude=0,
-                                                                friction_coefficient=0),
+    off = _sideband_prominence(simulate("paper", OperatingPoint(damping_ratio=0.18, stiffness_variation=0,
+                                                                error_amplitude=0, friction_coefficient=0),
                                         duration_s=1.0, transient_s=1.0))
     for key, (level, _) in off.items():
         assert level <= on[key][0] - 40 or level < -180, (key, level, on[key])
