@@ -207,7 +207,8 @@ def run(spec: SweepSpec, out: Path, *, workers: int = 2,
         return sum(1 for t in branches.values() for task in t if done(points, task.key))
 
     ctx = get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    try:
         if spec.fresh or spec.kind == "regime-map":
             futures = [pool.submit(_run_fresh, task, points) for t in branches.values() for task in t]
         else:
@@ -222,6 +223,14 @@ def run(spec: SweepSpec, out: Path, *, workers: int = 2,
                 progress(count(), total)
             if pending:
                 time.sleep(0.5)
+    except BaseException:
+        # Interrupted (Ctrl-C, SIGTERM via the CLI) or a worker failed: stop the workers now rather than leave
+        # them computing as orphans; finished points are on disk and a rerun resumes from them.
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     return load_records(out)
 
 

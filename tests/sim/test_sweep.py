@@ -64,3 +64,43 @@ def test_bifurcate_cli_writes_csv_and_diagram(tmp_path, capsys):
     spec = json.loads((tmp_path / "sweep.json").read_text())
     assert spec["axes"] == [["wear", [10.0, 40.0]]]
     assert main(["regime-map", "--x", "wear", "--y", "wear", "--out", str(tmp_path / "m")]) == 2
+
+
+def _children(pid: int) -> set[int]:
+    import os
+
+    out = set()
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    if int(f.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        out.add(int(entry))
+            except (OSError, ValueError, IndexError):
+                pass
+    return out
+
+
+@pytest.mark.slow
+def test_sigterm_stops_the_workers_and_keeps_finished_points(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cmd = [sys.executable, "-m", "sim.cli", "bifurcate", "--param", "wear", "--from", "10", "--to", "40", "--points",
+           "6", "--section-points", "100", "--lyapunov-returns", "0", "--out", str(tmp_path), "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 240
+    while not list((tmp_path / "points").glob("*.json")) and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    workers = _children(proc.pid)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "rerun the same command to resume" in err
+    time.sleep(1.0)
+    alive = {w for w in workers if os.path.exists(f"/proc/{w}") and open(f"/proc/{w}/stat").read().split()[2] != "Z"}
+    assert not alive
+    assert list((tmp_path / "points").glob("*.json"))  # finished points kept
+    assert not list((tmp_path / "points").glob(".*"))  # no half-written files
