@@ -300,6 +300,48 @@ def _report(records: list[dict], wall: float, out: Path) -> None:
           + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
 
 
+def _add_dataset(sub) -> None:
+    from sim.dataset import SAMPLERS
+
+    p = sub.add_parser("dataset", help="labelled dataset of sensor windows over sampled operating points",
+                       description="Sample operating points over current, voltage, temperature rise, wear and "
+                                   "damping ratio (the paper's ranges unless --ranges), label each, and cut it into "
+                                   "three-phase current and line-voltage windows at each SNR. Resumable: rerun the "
+                                   "same command to continue.")
+    p.add_argument("--points", type=int, default=100, help="operating points (100; a grid needs k^d)")
+    p.add_argument("--sampler", choices=SAMPLERS, default="lhs", help="Latin hypercube or full grid (lhs)")
+    p.add_argument("--ranges", metavar="KNOB=LO:HI,...",
+                   help="ranges over the paper's, e.g. current=0:50,voltage=300:420; KNOB=V fixes a knob")
+    p.add_argument("--snr-db", default="clean,70,50,30", metavar="LIST",
+                   help="window sets: SNRs in dB, 'clean' for none (clean,70,50,30)")
+    p.add_argument("--windows-per-point", type=int, default=2, metavar="K", help="windows per point and SNR (2)")
+    p.add_argument("--window-rate", type=float, default=10000.0, metavar="HZ", help="window sample rate (10000)")
+    p.add_argument("--window", type=float, default=1.0, metavar="S", help="window length, s (1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sampler, the simulator and the sensor draws (0)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on a Dask distributed cluster, e.g. tcp://HOST:8786 (instead of local processes)")
+    p.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
+    _add_label_flags(p)
+    p.set_defaults(func=_dataset)
+
+
+def _dataset(args: argparse.Namespace) -> int:
+    from sim.dataset import DatasetConfig, generate, parse_ranges, parse_snrs
+    from sim.labels import LabelOptions
+    from sim.sensor import SensorModel
+
+    config = DatasetConfig(
+        points=args.points, sampler=args.sampler, ranges=parse_ranges(args.ranges), snr_db=parse_snrs(args.snr_db),
+        windows_per_point=args.windows_per_point, seed=args.seed, preset=args.preset,
+        sensor=SensorModel(fs_hz=args.window_rate, window_s=args.window),
+        options=LabelOptions(section_points=args.section_points, lyapunov_returns=args.lyapunov_returns))
+    report = generate(config, args.out, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet)
+    rate = f", {report.windows / report.wall_s:.2f} windows/s" if report.computed == report.points else ""
+    print(f"wrote {args.out}/ ({report.points} points, {report.windows} windows; {report.computed} points computed "
+          f"in {report.wall_s:.1f} s this run{rate}): " + ", ".join(f"{k} {v}" for k, v in report.regimes.items()))
+    return 0
+
+
 def _add_compare_paper(sub) -> None:
     p = sub.add_parser("compare-paper", help="regenerate docs/paper-comparison.md: the paper's claims vs epg's sweeps",
                        description="Sweep the five knobs (resumable; sweeps kept under OUT/sweeps) and write "
@@ -411,6 +453,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_simulate(sub)
     _add_bifurcate(sub)
     _add_regime_map(sub)
+    _add_dataset(sub)
     _add_compare_paper(sub)
     _add_calibrate(sub)
     _add_wear(sub)

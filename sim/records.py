@@ -35,9 +35,10 @@ def _git_revision() -> str:
     return out.stdout.strip() if out.returncode == 0 else "unknown"
 
 
-def environment() -> dict:
+def environment(extra: tuple[str, ...] = ()) -> dict:
+    """Git revision, Python and the versions of the libraries a record depends on (``extra``: more of them)."""
     versions = {}
-    for name in ("epg", "numpy", "scipy", "numba", "matplotlib"):
+    for name in ("epg", "numpy", "scipy", "numba", "matplotlib", *extra):
         try:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
@@ -78,13 +79,16 @@ def write_run(out_dir: Path, result: SimulationResult, inputs: dict, command_lin
         "environment": environment(),
         "command_line": command_line if command_line is not None else sys.argv,
     }
-    _atomic(out_dir / SIGNALS, lambda f: np.savez_compressed(f, **arrays), binary=True)
-    _atomic(out_dir / META, lambda f: json.dump(meta, f, indent=2, default=float), binary=False)
+    atomic_write(out_dir / SIGNALS, lambda f: np.savez_compressed(f, **arrays), binary=True)
+    atomic_write(out_dir / META, lambda f: json.dump(meta, f, indent=2, default=float), binary=False)
 
 
-def _atomic(path: Path, write, *, binary: bool) -> None:
+def atomic_write(path: Path, write, *, binary: bool) -> None:
+    """``write(f)`` into a temp file beside ``path``, then rename it over ``path``: readers see the old file or the
+    new one, never half of one; the temp file is removed if ``write`` fails."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     try:
+        os.fchmod(fd, 0o644)  # mkstemp's 0600 would hide results from the other users who read them
         with os.fdopen(fd, "wb" if binary else "w") as f:
             write(f)
         os.replace(tmp, path)

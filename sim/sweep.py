@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import tempfile
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -21,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.labels import LabelOptions, label_run, section_points
+from sim.labels import LabelledRun, LabelOptions, label_run, section_points
 from sim.params import OperatingPoint, ParameterError
 from sim.presets import resolve
+from sim.records import atomic_write
 from sim.simulate import summary
 from sim.spectrum import line_level_db, spectrum_db
 
@@ -79,22 +78,30 @@ def evaluate(task: PointTask, y0: np.ndarray | None, out: Path) -> np.ndarray | 
         _write_json(out / f"{task.key}.json", record)
         return None
     r = lr.result
-    d = lr.to_dict()
     s = summary(r)
-    lle = d["lle"] or {}
-    record.update(
-        regime=d["regime"], period=d["period"], lle=lle.get("value"), lle_converged=lle.get("converged"),
-        k_01=d["k_01"], correlation_dimension=d["correlation_dimension"], impact_state=d["impact_state"],
-        observed_planet=d["observed_planet"], reasons=d["reasons"], load_share=s["load_share"],
-        stator_rms_a=s["stator_rms_a"], slip_mean=s["slip_mean"], torque_e_mean_nm=s["torque_e_mean_nm"],
-        events=sorted({e["kind"] for e in r.events}), extensions=d["extensions"],
-        current_lines_db=current_lines(r, s["mesh_frequency_hz"]), timings_s=d["timings_s"],
-        wall_s=time.perf_counter() - t0,
-    )
+    record.update(**label_record(lr), current_lines_db=current_lines(r, s["mesh_frequency_hz"]),
+                  wall_s=time.perf_counter() - t0)
     pts = section_points(r)
     _atomic_npz(out / f"{task.key}.npz", section=pts[:, lr.observed_planet], end_state=r.states[-1])
     _write_json(out / f"{task.key}.json", record)
     return r.states[-1]
+
+
+def label_record(lr: LabelledRun) -> dict:
+    """A labelled run's label, its evidence and the run's summary figures, JSON-friendly (sweeps and datasets)."""
+    r = lr.result
+    d = lr.to_dict()
+    s = summary(r)
+    lle = d["lle"] or {}
+    return dict(
+        regime=d["regime"], period=d["period"], lle=lle.get("value"), lle_converged=lle.get("converged"),
+        k_01=d["k_01"], correlation_dimension=d["correlation_dimension"], impact_state=d["impact_state"],
+        block_verdict=d["block_verdict"], observed_planet=d["observed_planet"], reasons=d["reasons"],
+        load_share=s["load_share"], stator_rms_a=s["stator_rms_a"], slip_mean=s["slip_mean"],
+        torque_e_mean_nm=s["torque_e_mean_nm"], speed_motor_mean_rpm=s["speed_motor_mean_rpm"],
+        mesh_frequency_hz=s["mesh_frequency_hz"], events=sorted({e["kind"] for e in r.events}),
+        extensions=d["extensions"], timings_s=d["timings_s"],
+    )
 
 
 def current_lines(result, f_mesh_hz: float) -> dict[str, float]:
@@ -111,17 +118,11 @@ def current_lines(result, f_mesh_hz: float) -> dict[str, float]:
 
 
 def _write_json(path: Path, obj: dict) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as f:
-        json.dump(obj, f, default=float)
-    os.replace(tmp, path)
+    atomic_write(path, lambda f: json.dump(obj, f, default=float), binary=False)
 
 
 def _atomic_npz(path: Path, **arrays) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".npz")
-    with os.fdopen(fd, "wb") as f:
-        np.savez(f, **arrays)
-    os.replace(tmp, path)
+    atomic_write(path, lambda f: np.savez(f, **arrays), binary=True)
 
 
 def done(out: Path, key: str) -> bool:

@@ -1,0 +1,486 @@
+"""Labelled datasets for training regime classifiers: sampled operating points, sensor windows, a resumable store.
+
+``epg dataset`` samples operating points over the paper's knobs (Latin hypercube or grid), labels each with
+:func:`sim.labels.label_run` and cuts its record into sensor windows (:class:`sim.sensor.SensorModel`) at each
+SNR. Layout of ``DIR`` (a contract: columns and arrays may be added, none renamed or removed):
+
+- ``dataset.json``: the generation config, the preset (name, version, sha256), the :class:`monitor.window.Asset`
+  fields, the environment (git revision, library versions) and, once complete, the class counts;
+- ``points/<point_id>.json`` (+ ``.npz``, float32 windows): one file pair per finished point, each written
+  atomically (temp file + rename, the ``.npz`` first, so a ``.json`` means the point is done). A rerun of the
+  same command skips them: an interrupted run continues where it stopped;
+- ``manifest.parquet``: one row per window (a failed point: one row without signals, ``array_index`` <NA>);
+- ``signals.zarr``: arrays ``current_a`` and ``voltage_v``, float32 (n_windows, n_samples, 3), one chunk per
+  window. Both are consolidated from ``points/`` once every point is done; the manifest is written last, so
+  its presence means the dataset is complete.
+
+Everything random in a point comes from its own seed stream (the job seed and the point's hash), so the data do
+not depend on the number of workers or on the order in which points finish.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import os
+import shutil
+import tempfile
+import time
+from collections import Counter
+from collections.abc import Iterable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field, fields, replace
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from monitor.window import Asset, Window
+from sim.labels import LABEL_SOLVER, LabelOptions, label_run
+from sim.params import MotorParams, OperatingPoint, ParameterError
+from sim.presets import get_preset
+from sim.records import atomic_write, environment
+from sim.sensor import SensorModel, edge_samples
+from sim.sweep import KNOBS, label_record
+
+FORMAT = "epg-dataset/1"
+DESCRIPTION, MANIFEST, SIGNALS, POINTS = "dataset.json", "manifest.parquet", "signals.zarr", "points"
+ARRAYS = {"current_a": "A", "voltage_v": "V"}
+TRAINABLE = ("periodic", "quasi_periodic", "chaotic")
+SAMPLERS = ("lhs", "grid")
+#: Knob ranges by OperatingPoint field: the paper's (sim.sweep.KNOBS).
+PAPER_RANGES: dict[str, tuple[float, float]] = {f: r for f, _, r in KNOBS.values()}
+LIBRARIES = ("pandas", "pyarrow", "zarr", "dask", "distributed")
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """What a dataset is made of; stored in ``dataset.json`` so that a resume can check it is the same job.
+
+    ``ranges``: OperatingPoint field -> (low, high) for the sampled knobs (low == high fixes a knob; the other
+    fields keep the paper's baseline); ``snr_db``: one window set per entry, None = clean; ``sensor``: the
+    measurement chain without its SNR (set per entry of ``snr_db``); ``seed`` seeds the sampler, the simulator's
+    planet perturbation and, with each point's hash, the point's sensor draws.
+    """
+
+    points: int = 100
+    sampler: str = "lhs"
+    ranges: dict[str, tuple[float, float]] = field(default_factory=lambda: dict(PAPER_RANGES))
+    snr_db: tuple[float | None, ...] = (None, 70.0, 50.0, 30.0)
+    windows_per_point: int = 2
+    seed: int = 0
+    preset: str = "paper"
+    sensor: SensorModel = SensorModel()
+    options: LabelOptions = LabelOptions()
+
+    def __post_init__(self) -> None:
+        if self.sampler not in SAMPLERS:
+            raise ParameterError(f"sampler {self.sampler!r}: choose one of {', '.join(SAMPLERS)}")
+        if not 1 <= self.points <= 1_000_000 or not 1 <= self.windows_per_point <= 1000:
+            raise ParameterError(f"points = {self.points} must be in [1, 1e6] and windows per point = "
+                                 f"{self.windows_per_point} in [1, 1000]")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ParameterError(f"seed = {self.seed!r} must be a non-negative integer")
+        if not self.snr_db or len(set(self.snr_db)) != len(self.snr_db):
+            raise ParameterError(f"snr_db = {self.snr_db!r}: give one or more distinct SNRs (None = clean)")
+        if self.sensor.current_snr_db is not None or self.sensor.voltage_snr_db is not None:
+            raise ParameterError("DatasetConfig.sensor must leave the SNRs unset: they come from snr_db")
+        for snr in self.snr_db:
+            _sensor(self.sensor, snr)  # validates the SNR's range
+        for name, (lo, hi) in self.ranges.items():
+            if name not in PAPER_RANGES:
+                raise ParameterError(f"unknown range {name!r}; choose among {', '.join(PAPER_RANGES)}")
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+                raise ParameterError(f"range of {name}: need finite low <= high, got {lo}:{hi}")
+            for value in (lo, hi):
+                OperatingPoint(**{name: value})  # a value the model refuses fails here, naming the field
+        self._check_window_fits()
+
+    def _check_window_fits(self) -> None:
+        """A window (plus the decimation filter's edges) must fit the labelled record, which spans at least
+        ``section_points`` mesh cycles at the fastest speed the motor can run (synchronous)."""
+        fs_sim = LABEL_SOLVER.sample_rate_hz
+        try:
+            edge = edge_samples(fs_sim, self.sensor.fs_hz)
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
+        asset = Asset.from_preset(get_preset(self.preset))
+        record_s = self.options.section_points / asset.mesh_frequency_hz(asset.synchronous_speed_rpm)
+        need_s = self.sensor.window_s + 2 * edge / self.sensor.fs_hz
+        if need_s > record_s:
+            raise ParameterError(
+                f"a {self.sensor.window_s:g} s window needs {need_s:.3g} s of record with the filter's edges, but "
+                f"{self.options.section_points} section points may give only {record_s:.3g} s: shorten the window "
+                "or label more section points")
+
+    def to_dict(self) -> dict:
+        """JSON form (what ``dataset.json`` stores as ``config``)."""
+        return {"points": self.points, "sampler": self.sampler,
+                "ranges": {k: [float(lo), float(hi)] for k, (lo, hi) in self.ranges.items()},
+                "snr_db": list(self.snr_db), "windows_per_point": self.windows_per_point, "seed": self.seed,
+                "preset": self.preset, "sensor": asdict(self.sensor), "label_options": asdict(self.options),
+                "simulation_rate_hz": LABEL_SOLVER.sample_rate_hz}
+
+
+@dataclass(frozen=True)
+class PointTask:
+    """One operating point to label and cut into windows: everything a worker needs, and nothing else."""
+
+    index: int
+    point_id: str
+    preset: str
+    op: OperatingPoint
+    options: LabelOptions
+    sim_seed: int
+    sensors: tuple[SensorModel, ...]  # one per window, in window order
+    snr_db: tuple[float | None, ...]  # per window
+    window_seeds: tuple[int, ...]  # per window
+
+
+def _sensor(base: SensorModel, snr_db: float | None) -> SensorModel:
+    return replace(base, current_snr_db=snr_db, voltage_snr_db=snr_db)
+
+
+def sample_points(config: DatasetConfig) -> list[OperatingPoint]:
+    """The operating points of the design, in a fixed order: a seeded Latin hypercube, or a full grid."""
+    from scipy.stats import qmc
+
+    free = [(name, lo, hi) for name, (lo, hi) in config.ranges.items() if hi > lo]
+    fixed = {name: lo for name, (lo, hi) in config.ranges.items() if hi == lo}
+    d = len(free)
+    if config.sampler == "lhs":
+        unit = qmc.LatinHypercube(d, rng=np.random.default_rng(config.seed)).random(config.points) if d else \
+            np.zeros((config.points, 0))
+    else:
+        k = round(config.points ** (1 / d)) if d else 1
+        if k**d != config.points:
+            raise ParameterError(f"a grid over {d} knobs needs k^{d} points (e.g. {max(k, 2) ** d}), got "
+                                 f"{config.points}; fix a knob with low == high, or use the lhs sampler")
+        unit = np.array(list(itertools.product(np.linspace(0.0, 1.0, k), repeat=d))).reshape(-1, d)
+    return [OperatingPoint(**fixed, **{name: round(float(lo + u * (hi - lo)), 6)
+                                       for (name, lo, hi), u in zip(free, row, strict=True)}) for row in unit]
+
+
+def point_id(preset_sha256: str, op: OperatingPoint, options: LabelOptions, sim_seed: int) -> str:
+    """Hash of everything that decides a point's label: the preset's parameters, the knobs, the labeller's
+    settings and the simulator's seed."""
+    payload = json.dumps({"preset_sha256": preset_sha256, "operating_point": asdict(op),
+                          "label_options": asdict(options), "sim_seed": sim_seed}, sort_keys=True)
+    return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
+def plan(config: DatasetConfig) -> list[PointTask]:
+    """The job's points, each with its id and its windows' sensors and seeds."""
+    sha = get_preset(config.preset).sha256
+    sensors = tuple(_sensor(config.sensor, snr) for snr in config.snr_db for _ in range(config.windows_per_point))
+    snrs = tuple(snr for snr in config.snr_db for _ in range(config.windows_per_point))
+    tasks = []
+    for i, op in enumerate(sample_points(config)):
+        pid = point_id(sha, op, config.options, config.seed)
+        stream = np.random.SeedSequence([config.seed, int(pid, 16)])
+        seeds = tuple(int(c.generate_state(1, np.uint64)[0] >> np.uint64(1)) for c in stream.spawn(len(sensors)))
+        tasks.append(PointTask(i, pid, config.preset, op, config.options, config.seed, sensors, snrs, seeds))
+    if len({t.point_id for t in tasks}) < len(tasks):
+        raise ParameterError("some sampled points coincide (too few free knobs for the number of points?)")
+    return tasks
+
+
+def compute_point(task: PointTask) -> tuple[dict, dict[str, np.ndarray]]:
+    """Label one point and cut its windows: (the point's record, its float32 arrays). Runs on a worker; a point
+    without a label (the run failed, stalled or fell short) comes back as ``regime = "failed"``, no arrays."""
+    t0 = time.perf_counter()
+    record = {"point_id": task.point_id, "point_index": task.index, "operating_point": asdict(task.op),
+              "sim_seed": task.sim_seed, "code_version": environment()["git_revision"], "windows": []}
+    try:
+        lr = label_run(task.preset, task.op, options=task.options, seed=task.sim_seed)
+        record.update(label_record(lr))
+        r = lr.result
+        cur, vol = task.sensors[0].decimate(r.i_abc_a, r.v_ll_v, r.fs_hz)  # the sensors share the window rate
+        windows = []
+        for j, (sensor, snr, seed) in enumerate(zip(task.sensors, task.snr_db, task.window_seeds, strict=True)):
+            draws = sensor.draw(np.random.default_rng(seed), cur.shape[0], r.fs_hz)
+            windows.append(sensor.replay(cur, vol, sensor.fs_hz, draws))
+            record["windows"].append({"window_id": f"{task.point_id}-{j:03d}", "snr_db": snr, "seed": seed,
+                                      "sensor_draws": draws, "fs_hz": sensor.fs_hz, "window_s": sensor.window_s})
+    except (FloatingPointError, ValueError) as exc:  # no label for this point; the dataset goes on
+        record.update(regime="failed", reasons=[str(exc)], windows=[])
+        windows = []
+    record["wall_s"] = time.perf_counter() - t0
+    arrays = {"current_a": np.array([w.current_a for w in windows], dtype=np.float32),
+              "voltage_v": np.array([w.voltage_v for w in windows], dtype=np.float32)} if windows else {}
+    return record, arrays
+
+
+def _store_point(points: Path, record: dict, arrays: dict[str, np.ndarray]) -> None:
+    """Arrays first, record last: a point counts as done once its ``.json`` exists, and then its data are whole."""
+    pid = record["point_id"]
+    if arrays:
+        atomic_write(points / f"{pid}.npz", lambda f: np.savez(f, **arrays), binary=True)
+    atomic_write(points / f"{pid}.json", lambda f: json.dump(record, f, default=float), binary=False)
+
+
+def _results(tasks: list[PointTask], workers: int, scheduler: str | None) -> Iterator[tuple[dict, dict]]:
+    """Points as they finish: in this process (1 worker), in a local process pool, or on a Dask cluster. The
+    workers only compute; this process writes, so a cluster needs no shared file system."""
+    if scheduler is not None:
+        yield from _dask_results(tasks, scheduler)
+    elif workers == 1:
+        yield from map(compute_point, tasks)
+    else:
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+        try:
+            for f in as_completed([pool.submit(compute_point, t) for t in tasks]):
+                yield f.result()
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _dask_results(tasks: list[PointTask], address: str) -> Iterator[tuple[dict, dict]]:
+    from dask.distributed import Client
+    from dask.distributed import as_completed as dask_completed
+
+    try:
+        client = Client(address, timeout=10)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ParameterError(f"cannot connect to the Dask scheduler at {address!r}: {exc}") from None
+    with client:
+        for f in dask_completed(client.map(compute_point, tasks, pure=False)):
+            yield f.result()
+            f.release()
+
+
+@dataclass(frozen=True)
+class Report:
+    """What a run did: points in the job, computed in this run, windows, wall time, points per regime."""
+
+    points: int
+    computed: int
+    windows: int
+    wall_s: float
+    regimes: dict[str, int]
+
+
+def generate(config: DatasetConfig, out: Path, *, workers: int = 2, scheduler: str | None = None,
+             quiet: bool = False) -> Report:
+    """Run (or resume) a dataset job into ``out``, then consolidate the manifest and the signals."""
+    from tqdm import tqdm
+
+    if not 1 <= workers <= 256:
+        raise ParameterError(f"workers = {workers} must be in [1, 256]")
+    tasks = plan(config)
+    out = Path(out)
+    points = out / POINTS
+    points.mkdir(parents=True, exist_ok=True)
+    _check_or_describe(out, config)
+    _remove_temporaries(out)
+    todo = [t for t in tasks if not (points / f"{t.point_id}.json").exists()]
+    t0 = time.perf_counter()
+    with tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="pt", disable=True if quiet else None) as bar:
+        for record, arrays in _results(todo, workers, scheduler):
+            _store_point(points, record, arrays)
+            bar.update(1)
+    records = [json.loads((points / f"{t.point_id}.json").read_text()) for t in tasks]
+    regimes = dict(sorted(Counter(r["regime"] for r in records).items()))
+    if not (out / MANIFEST).exists():
+        _consolidate(out, config, records)
+    return Report(len(tasks), len(todo), sum(len(r["windows"]) for r in records), time.perf_counter() - t0, regimes)
+
+
+def _description(config: DatasetConfig, counts: dict | None) -> dict:
+    preset = get_preset(config.preset)
+    asset = Asset.from_preset(preset)
+    return {"format": FORMAT, "config": config.to_dict(),
+            "preset": {"name": preset.name, "version": preset.version, "sha256": preset.sha256},
+            "asset": {**{f.name: getattr(asset, f.name) for f in fields(Asset)}, "motor": asdict(asset.motor)},
+            "environment": environment(LIBRARIES), "counts": counts}
+
+
+def _check_or_describe(out: Path, config: DatasetConfig) -> None:
+    """Refuse a folder that holds another job (a different config or preset); describe a new one."""
+    path = out / DESCRIPTION
+    new = _description(config, None)
+    if path.exists():
+        stored = json.loads(path.read_text())
+        new_config = json.loads(json.dumps(new["config"]))
+        if stored.get("config") != new_config or stored.get("preset") != new["preset"]:
+            raise ParameterError(f"{out} holds a different dataset (see {path}); choose another --out")
+        return
+    atomic_write(path, lambda f: json.dump(new, f, indent=2), binary=False)
+
+
+def _remove_temporaries(out: Path) -> None:
+    """Temp files of a killed run (never renamed into place, so never read) go before a new run starts."""
+    ours = [p for name in (DESCRIPTION, MANIFEST, SIGNALS) for p in out.glob(f".{name}.*")]
+    for tmp in [*ours, *(out / POINTS).glob(".*")]:
+        shutil.rmtree(tmp) if tmp.is_dir() else tmp.unlink()
+
+
+def _consolidate(out: Path, config: DatasetConfig, records: list[dict]) -> None:
+    """Signals into ``signals.zarr`` (built beside it, then renamed), then the manifest, then the counts."""
+    import zarr
+
+    starts = np.cumsum([0] + [len(r["windows"]) for r in records])
+    rows = [row for r, start in zip(records, starts[:-1], strict=True) for row in _rows(r, config, int(start))]
+    shape = (int(starts[-1]), config.sensor.window_samples, 3)
+    tmp = Path(tempfile.mkdtemp(dir=out, prefix=f".{SIGNALS}."))
+    try:
+        root = zarr.open_group(tmp, mode="w", attributes={"fs_hz": config.sensor.fs_hz, "format": FORMAT})
+        arrays = {name: root.create_array(name, shape=shape, chunks=(1, *shape[1:]), dtype="float32",
+                                          dimension_names=("window", "sample", "phase"),
+                                          attributes={"units": unit})
+                  for name, unit in ARRAYS.items()}
+        for r, start in zip(records, starts[:-1], strict=True):
+            if r["windows"]:
+                with np.load(out / POINTS / f"{r['point_id']}.npz") as z:
+                    for name, arr in arrays.items():
+                        arr[start:start + len(r["windows"])] = z[name]
+        target = out / SIGNALS
+        if target.exists():  # left by a run killed before its manifest: never read without one
+            shutil.rmtree(target)
+        os.replace(tmp, target)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    manifest = _frame(rows)
+    atomic_write(out / MANIFEST, lambda f: manifest.to_parquet(f, index=False), binary=True)
+    counts = {"points": dict(Counter(r["regime"] for r in records)),
+              "windows": {k: int(v) for k, v in manifest["regime"][manifest["array_index"].notna()]
+                          .value_counts().items()},
+              "trainable_windows": int(manifest["trainable"].sum())}
+    description = _description(config, counts)
+    atomic_write(out / DESCRIPTION, lambda f: json.dump(description, f, indent=2), binary=False)
+
+
+def _rows(r: dict, config: DatasetConfig, start: int) -> list[dict]:
+    """A point's manifest rows: one per window (its signals at ``start`` + j), or a single one without signals
+    for a failed point."""
+    preset = get_preset(config.preset)
+    share = r.get("load_share")
+    base = {
+        "point_id": r["point_id"], "point_index": r["point_index"], "regime": r["regime"],
+        "period": r.get("period"), "lle": r.get("lle"), "lle_converged": r.get("lle_converged"),
+        "k_01": r.get("k_01"), "correlation_dimension": r.get("correlation_dimension"),
+        "impact_state": r.get("impact_state"), "block_verdict": r.get("block_verdict"),
+        "observed_planet": r.get("observed_planet"), "extensions": r.get("extensions"),
+        "reasons": "; ".join(r.get("reasons") or []), "trainable": r["regime"] in TRAINABLE,
+        **r["operating_point"], "sim_seed": r["sim_seed"], "preset": preset.name, "preset_sha256": preset.sha256,
+        "code_version": r["code_version"], "stator_rms_a": r.get("stator_rms_a"), "slip_mean": r.get("slip_mean"),
+        "load_share_min": min(share) if share else None, "torque_e_mean_nm": r.get("torque_e_mean_nm"),
+        "speed_motor_mean_rpm": r.get("speed_motor_mean_rpm"), "mesh_frequency_hz": r.get("mesh_frequency_hz"),
+        "events": ";".join(r.get("events", [])),
+    }
+    if not r["windows"]:
+        return [{**base, "window_id": f"{r['point_id']}-failed", "array_index": None, "snr_db": None, "seed": None,
+                 "sensor_draws": None, "start_s": None, "fs_hz": config.sensor.fs_hz,
+                 "window_s": config.sensor.window_s}]
+    return [{**base, "window_id": w["window_id"], "array_index": start + j, "snr_db": w["snr_db"], "seed": w["seed"],
+             "sensor_draws": json.dumps(w["sensor_draws"]), "start_s": w["sensor_draws"]["start_s"],
+             "fs_hz": w["fs_hz"], "window_s": w["window_s"]} for j, w in enumerate(r["windows"])]
+
+
+#: Manifest columns in order, with their pandas dtypes (nullable where a failed point has no value).
+COLUMNS: dict[str, str] = {
+    "window_id": "str", "point_id": "str", "point_index": "int64", "array_index": "Int64", "regime": "str",
+    "period": "Int64", "lle": "float64", "lle_converged": "boolean", "k_01": "float64",
+    "correlation_dimension": "float64", "impact_state": "str", "block_verdict": "str", "observed_planet": "Int64",
+    "extensions": "Int64", "reasons": "str", "trainable": "bool",
+    **{f.name: "float64" for f in fields(OperatingPoint)},
+    "snr_db": "float64", "seed": "Int64", "sim_seed": "int64", "sensor_draws": "str", "start_s": "float64",
+    "fs_hz": "float64", "window_s": "float64", "preset": "str", "preset_sha256": "str", "code_version": "str",
+    "stator_rms_a": "float64", "slip_mean": "float64", "load_share_min": "float64", "torque_e_mean_nm": "float64",
+    "speed_motor_mean_rpm": "float64", "mesh_frequency_hz": "float64", "events": "str",
+}
+
+
+def _frame(rows: list[dict]) -> pd.DataFrame:
+    return pd.DataFrame({name: pd.array([row[name] for row in rows], dtype=dtype) for name, dtype in COLUMNS.items()})
+
+
+@dataclass(frozen=True, eq=False)
+class Dataset:
+    """A finished dataset: ``manifest`` (one row per window), ``asset``, ``config`` (``dataset.json``), and the
+    signals as zarr arrays ``current_a``/``voltage_v`` (read lazily; row ``array_index`` of the manifest)."""
+
+    path: Path
+    description: dict
+    manifest: pd.DataFrame
+    asset: Asset
+    current_a: object  # zarr.Array
+    voltage_v: object  # zarr.Array
+
+    @property
+    def config(self) -> dict:
+        return self.description["config"]
+
+    @property
+    def trainable(self) -> np.ndarray:
+        """Rows labelled periodic, quasi-periodic or chaotic (uncertain and failed points are left out)."""
+        return self.manifest["trainable"].to_numpy(dtype=bool)
+
+    def window(self, i: int) -> Window:
+        """The :class:`monitor.window.Window` of manifest row ``i`` (by position)."""
+        row = self.manifest.iloc[i]
+        if pd.isna(row["array_index"]):
+            raise ValueError(f"manifest row {i} ({row['window_id']}) has no signals: the point failed "
+                             f"({row['reasons']})")
+        k = int(row["array_index"])
+        return Window(self.current_a[k], self.voltage_v[k], float(row["fs_hz"]), self.asset)
+
+    def windows(self, rows: Iterable[int] | np.ndarray) -> list[Window]:
+        """Windows of several rows: positions, or a boolean mask over the manifest (e.g. ``trainable``)."""
+        rows = np.asarray(rows)
+        return [self.window(int(i)) for i in (np.flatnonzero(rows) if rows.dtype == bool else rows)]
+
+
+def open_dataset(path: Path | str) -> Dataset:
+    """Open a dataset written by :func:`generate`; refuses an incomplete one (rerun its command to finish it)."""
+    import zarr
+
+    path = Path(path)
+    missing = [name for name in (DESCRIPTION, MANIFEST, SIGNALS) if not (path / name).exists()]
+    if missing:
+        raise FileNotFoundError(f"{path} is not a complete epg dataset (missing {', '.join(missing)}); rerun the "
+                                "epg dataset command that made it to finish it")
+    description = json.loads((path / DESCRIPTION).read_text())
+    manifest = pd.read_parquet(path / MANIFEST)
+    root = zarr.open_group(path / SIGNALS, mode="r")
+    current, voltage = root["current_a"], root["voltage_v"]
+    if current.shape[0] != manifest["array_index"].notna().sum() or voltage.shape != current.shape:
+        raise ValueError(f"{path}: {SIGNALS} holds {current.shape[0]} windows, the manifest "
+                         f"{manifest['array_index'].notna().sum()}")
+    a = description["asset"]
+    asset = Asset(MotorParams(**a["motor"]), a["sun_teeth"], a["planet_teeth"], a["ring_teeth"], a["planets"])
+    return Dataset(path, description, manifest, asset, current, voltage)
+
+
+def parse_ranges(text: str | None) -> dict[str, tuple[float, float]]:
+    """``current=0:50,voltage=300:420,wear=10`` (knob or field names; one value fixes a knob) over the paper's."""
+    ranges = dict(PAPER_RANGES)
+    for item in (text or "").split(","):
+        if not item.strip():
+            continue
+        name, sep, span = item.partition("=")
+        name = name.strip()
+        field_name = KNOBS[name][0] if name in KNOBS else name
+        if not sep or field_name not in PAPER_RANGES:
+            raise ParameterError(f"--ranges: {item!r} is not KNOB=LOW:HIGH with KNOB one of {', '.join(KNOBS)}")
+        try:
+            values = [float(v) for v in span.split(":")]
+        except ValueError:
+            raise ParameterError(f"--ranges: {item!r}: LOW:HIGH must be numbers") from None
+        if len(values) not in (1, 2):
+            raise ParameterError(f"--ranges: {item!r} is not KNOB=LOW:HIGH or KNOB=VALUE")
+        ranges[field_name] = (values[0], values[-1])
+    return ranges
+
+
+def parse_snrs(text: str) -> tuple[float | None, ...]:
+    """``clean,70,50,30`` -> (None, 70.0, 50.0, 30.0)."""
+    try:
+        return tuple(None if v.strip() == "clean" else float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise ParameterError(f"--snr-db takes comma-separated dB values or 'clean', got {text!r}") from None
+
