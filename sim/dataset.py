@@ -381,13 +381,18 @@ def _rows(r: dict, config: DatasetConfig, start: int) -> list[dict]:
              "fs_hz": w["fs_hz"], "window_s": w["window_s"]} for j, w in enumerate(r["windows"])]
 
 
+def _dtype_of(default: object) -> str:
+    """Column dtype of an OperatingPoint field, from its default: model names, switches, numbers (None: NaN)."""
+    return "str" if isinstance(default, str) else "bool" if isinstance(default, bool) else "float64"
+
+
 #: Manifest columns in order, with their pandas dtypes (nullable where a failed point has no value).
 COLUMNS: dict[str, str] = {
     "window_id": "str", "point_id": "str", "point_index": "int64", "array_index": "Int64", "regime": "str",
     "period": "Int64", "lle": "float64", "lle_converged": "boolean", "k_01": "float64",
     "correlation_dimension": "float64", "impact_state": "str", "block_verdict": "str", "observed_planet": "Int64",
     "extensions": "Int64", "reasons": "str", "trainable": "bool",
-    **{f.name: "float64" for f in fields(OperatingPoint)},
+    **{f.name: _dtype_of(f.default) for f in fields(OperatingPoint)},
     "snr_db": "float64", "seed": "Int64", "sim_seed": "int64", "sensor_draws": "str", "start_s": "float64",
     "fs_hz": "float64", "window_s": "float64", "preset": "str", "preset_sha256": "str", "code_version": "str",
     "stator_rms_a": "float64", "slip_mean": "float64", "load_share_min": "float64", "torque_e_mean_nm": "float64",
@@ -428,6 +433,12 @@ class Dataset:
                              f"({row['reasons']})")
         k = int(row["array_index"])
         return Window(self.current_a[k], self.voltage_v[k], float(row["fs_hz"]), self.asset)
+
+    def operating_point(self, i: int) -> OperatingPoint:
+        """The operating point of manifest row ``i`` (to rerun or inspect it)."""
+        row = self.manifest.iloc[i]
+        cast = {"str": str, "bool": bool, "float64": lambda v: None if pd.isna(v) else float(v)}
+        return OperatingPoint(**{f.name: cast[_dtype_of(f.default)](row[f.name]) for f in fields(OperatingPoint)})
 
     def windows(self, rows: Iterable[int] | np.ndarray) -> list[Window]:
         """Windows of several rows: positions, or a boolean mask over the manifest (e.g. ``trainable``)."""

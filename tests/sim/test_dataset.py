@@ -87,7 +87,8 @@ def test_a_window_of_the_reader_is_the_stored_one_and_replays_from_its_seed(refe
     row = ds.manifest.iloc[i]
     np.testing.assert_array_equal(w.current_a, ds.current_a[row["array_index"]])
     assert w.voltage_v.shape == (500, 3) and w.fs_hz == 10000.0 and w.asset == ds.asset
-    op = OperatingPoint(**{f: None if pd.isna(row[f]) else float(row[f]) for f in asdict(OperatingPoint())})
+    op = ds.operating_point(i)
+    assert asdict(op) == json.loads((reference / "points" / f"{row['point_id']}.json").read_text())["operating_point"]
     r = label_run("paper", op, options=TINY, seed=int(row["sim_seed"])).result
     sensor = SensorModel(window_s=0.05, current_snr_db=30.0, voltage_snr_db=30.0)
     again = sensor.windows(r.i_abc_a, r.v_ll_v, r.fs_hz, np.random.default_rng(int(row["seed"])))[0]
@@ -208,7 +209,7 @@ def test_uncertain_and_failed_points_are_kept_but_not_trainable(tmp_path, monkey
     assert m["regime"].tolist()[2:] == ["uncertain", "uncertain", "failed"]
     assert m["trainable"].tolist() == [m["regime"].iloc[0] in dataset.TRAINABLE] * 2 + [False] * 3
     assert m["array_index"].tolist()[:4] == [0, 1, 2, 3] and pd.isna(m["array_index"].iloc[4])
-    assert "section points" in m["reasons"].iloc[4] and ds.current_a.shape[0] == 4
+    assert "no label" in m["reasons"].iloc[4] and ds.current_a.shape[0] == 4
     np.testing.assert_array_equal(ds.trainable, m["trainable"].to_numpy())
     assert ds.window(2).current_a.shape == (500, 3)  # an uncertain point keeps its signals
     with pytest.raises(ValueError, match="has no signals: the point failed"):
