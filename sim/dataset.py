@@ -44,7 +44,7 @@ from sim.params import MotorParams, OperatingPoint, ParameterError
 from sim.presets import get_preset
 from sim.records import atomic_write, environment
 from sim.sensor import SensorModel, edge_samples
-from sim.sweep import KNOBS, label_record
+from sim.sweep import KNOBS, label_record, stop_pool
 
 FORMAT = "epg-dataset/1"
 DESCRIPTION, MANIFEST, SIGNALS, POINTS = "dataset.json", "manifest.parquet", "signals.zarr", "points"
@@ -234,8 +234,10 @@ def _results(tasks: list[PointTask], workers: int, scheduler: str | None) -> Ite
         try:
             for f in as_completed([pool.submit(compute_point, t) for t in tasks]):
                 yield f.result()
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+        except BaseException:  # also the generator's close when storing a point failed
+            stop_pool(pool)
+            raise
+        pool.shutdown()
 
 
 def _dask_results(tasks: list[PointTask], address: str) -> Iterator[tuple[dict, dict]]:

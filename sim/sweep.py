@@ -225,14 +225,18 @@ def run(spec: SweepSpec, out: Path, *, workers: int = 2,
             if pending:
                 time.sleep(0.5)
     except BaseException:
-        # Interrupted (Ctrl-C, SIGTERM via the CLI) or a worker failed: stop the workers now rather than leave
-        # them computing as orphans; finished points are on disk and a rerun resumes from them.
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            proc.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
+        stop_pool(pool)
         raise
     pool.shutdown()
     return load_records(out)
+
+
+def stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Interrupted (Ctrl-C, SIGTERM via the CLI) or a worker failed: stop the workers now rather than leave them
+    computing as orphans; finished points are on disk and a rerun resumes from them."""
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        proc.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
 
 
 def load_sections(out: Path, records: list[dict]) -> dict[str, np.ndarray]:

@@ -274,3 +274,26 @@ def test_cli_refuses_an_unreachable_scheduler(tmp_path, capsys):
     args = ["dataset", "--out", str(tmp_path), "--quiet", "--points", "1", "--scheduler", "tcp://127.0.0.1:9"]
     assert main(args) == 2
     assert "cannot connect to the Dask scheduler" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_sigterm_stops_the_pool_and_the_rerun_finishes(tmp_path):
+    import psutil
+
+    args = ["dataset", "--points", "6", "--section-points", "100", "--lyapunov-returns", "0", "--window", "0.05",
+            "--snr-db", "clean", "--windows-per-point", "1", "--ranges", "current=5:30,voltage=380",
+            "--workers", "2", "--quiet", "--out", str(tmp_path)]
+    proc = subprocess.Popen([sys.executable, "-m", "sim.cli", *args], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    points = tmp_path / "points"
+    deadline = time.monotonic() + 300
+    while not list(points.glob("*.json")) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    workers = psutil.Process(proc.pid).children(recursive=True)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "rerun the same command to resume" in err
+    _, alive = psutil.wait_procs(workers, timeout=10)
+    assert not alive and not temporaries(tmp_path)
+    finished = len(list(points.glob("*.json")))
+    assert 1 <= finished < 6
+    assert main(args) == 0 and len(list(points.glob("*.json"))) == 6
