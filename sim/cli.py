@@ -387,6 +387,7 @@ def _calibrate(args: argparse.Namespace) -> int:
     path = calibrate(args.out, points=args.points, workers=args.workers, progress=update)
     bar.close()
     print(f"wrote {path}")
+    return 0
 
 
 def _add_wear(sub) -> None:

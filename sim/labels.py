@@ -68,6 +68,9 @@ class LabelOptions:
                                  "lyapunov_rtol in [1e-13, 1e-4]")
 
 
+#: The smallest half backlash the impact-state test is given (a closed clearance, b = 0, becomes this).
+ZERO_GAP_M = 1e-12
+
 #: A record may fall short of the section points asked for by this share before it goes unlabelled.
 MIN_SHARE_OF_POINTS = 0.9
 
@@ -193,7 +196,8 @@ def label_run(
                                    perturbation=options.perturbation, rtol=options.lyapunov_rtol,
                                    max_step_per_mesh=solver.max_step_per_mesh, seed=seed)
         regime = classify_sequence(pts, tol=options.tolerance_bc, observable=planet, lle=lle, seed=seed)
-    state = impact_state(result.deflection_sp_m[:, planet], result.model.system.b_sp)
+    # A clearance closed by heat (b = 0) has no gap to cross: any separation is then a back contact.
+    state = impact_state(result.deflection_sp_m[:, planet], max(result.model.system.b_sp, ZERO_GAP_M))
     timings = {"simulate": t1 - t0, "lyapunov": time.perf_counter() - t1,
                "simulated_s": (extensions + 1) * duration + transient_first}
     return LabelledRun(result, regime.with_impact_state(state), planet, extensions, timings)

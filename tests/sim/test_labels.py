@@ -38,3 +38,10 @@ def test_bad_label_options():
         LabelOptions(section_points=3)
     with pytest.raises(ParameterError, match="perturbation"):
         LabelOptions(perturbation=0.5)
+
+
+def test_a_clearance_closed_by_heat_is_labelled():
+    lr = label_run("steel", OperatingPoint(temperature_rise_c=120.0, wear_um=0.0),
+                   options=LabelOptions(section_points=100, lyapunov_returns=0))
+    assert lr.result.model.system.b_sp == 0.0
+    assert lr.regime.impact_state in ("no_impact", "single_sided", "double_sided")
