@@ -148,13 +148,18 @@ def demodulated_power_rel(spectrum: CurrentSpectrum) -> np.ndarray:
     phases the Park vector's |i_α + j i_β| (EPVA: the exact amplitude modulation at any modulation frequency),
     with phase a alone its Hilbert envelope (the same below f_s; above f_s it shows the upper sideband alone,
     Bedrosian)."""
+    modulus = current_modulus(spectrum)
+    mean = float(modulus.mean())
+    spec = hann_spectrum(modulus - mean)
+    return ((spec.real**2 + spec.imag**2) / max(mean**2, TINY))[None, :]
+
+
+def current_modulus(spectrum: CurrentSpectrum) -> np.ndarray:
+    """The current's modulus over time, in A: the Park vector's |i_α + j i_β| with three phases, phase a's
+    Hilbert envelope alone (what :func:`demodulated_power_rel` analyses)."""
     x = spectrum.phases
     if x.shape[0] == 3:
         alpha = x[0] - 0.5 * (x[1] + x[2])
         beta = (x[1] - x[2]) * (np.sqrt(3.0) / 2)
-        modulus = np.hypot(alpha, beta) * (2.0 / 3.0)
-    else:
-        modulus = analytic_envelope(spectrum.rfft[0], x.shape[1])
-    mean = float(modulus.mean())
-    spec = hann_spectrum(modulus - mean)
-    return ((spec.real**2 + spec.imag**2) / max(mean**2, TINY))[None, :]
+        return np.hypot(alpha, beta) * (2.0 / 3.0)
+    return analytic_envelope(spectrum.rfft[0], x.shape[1])

@@ -18,6 +18,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from monitor.analysis import CurrentSpectrum, current_spectrum, estimate_speed
 from monitor.features import CurrentFeatures
 from monitor.quality import Reason, Verdict
@@ -45,10 +47,11 @@ DEFAULT_PLAUSIBILITY = PlausibilityLimits()
 
 
 def plausibility(window: Window, limits: PlausibilityLimits = DEFAULT_PLAUSIBILITY,
-                 spectrum: CurrentSpectrum | None = None) -> Verdict:
-    """The reasons (if any) why ``window`` is unlike a current of ``window.asset``'s motor."""
+                 spectrum: CurrentSpectrum | None = None, features: np.ndarray | None = None) -> Verdict:
+    """The reasons (if any) why ``window`` is unlike a current of ``window.asset``'s motor (``spectrum``,
+    ``features``: reuse an analysis already made of it; ``features`` from a default :class:`CurrentFeatures`)."""
     spec = current_spectrum(window) if spectrum is None else spectrum
-    x = _FEATURES.window_features(window, spec)
+    x = _FEATURES.window_features(window, spec) if features is None else features
     share, thd_db = x[_INDEX["fundamental_power_share"]], x[_INDEX["thd_db"]]
     deviation, current = x[_INDEX["supply_frequency_deviation_hz"]], x[_INDEX["current_rms_a"]]
     reasons: list[Reason] = []

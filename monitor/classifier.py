@@ -1,0 +1,371 @@
+"""The regime classifier (issue 6): one scikit-learn Pipeline from a raw window to a label, for training and serving.
+
+``features`` (:class:`WindowFeatures`: quality gate → plausibility → :class:`monitor.features.CurrentFeatures`
+plus the incommensurate-line feature) → ``scaler`` → ``classifier`` (:class:`RegimeClassifier`). A window the
+quality gate refuses or the plausibility check finds unlike the asset's motor becomes a row of NaN, which the
+classifier answers with ``unknown`` (probability 1): such windows are never forced into a class. A window it
+does classify but with a top probability under ``min_probability`` is also ``unknown`` (abstention).
+
+Serving goes through :func:`classify_window` (the REST service and ``epg classify`` call it): the label, the
+probabilities, the period n where the evidence stands above the noise floor, and the verdicts with reasons.
+Model files are skops files loaded against an explicit list of trusted types (:data:`TRUSTED_TYPES`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin, TransformerMixin, clone
+from sklearn.ensemble import HistGradientBoostingClassifier
+from sklearn.pipeline import Pipeline
+from sklearn.preprocessing import StandardScaler
+
+from monitor.analysis import TINY, current_spectrum, demodulated_power_rel
+from monitor.features import USABLE_NYQUIST_FRACTION, CurrentFeatures, _ratio_name
+from monitor.plausibility import DEFAULT_PLAUSIBILITY, PlausibilityLimits, plausibility
+from monitor.quality import DEFAULT_LIMITS, QualityLimits, Reason, Verdict, assess
+from monitor.window import Window
+
+CLASSES = ("chaotic", "periodic", "quasi_periodic")
+UNKNOWN = "unknown"
+INCOMMENSURATE_FEATURES = ("envelope_incommensurate_db", "envelope_incommensurate_prominence_db")
+
+#: Types a model file may hold beyond skops' own safe set; anything else is refused on load.
+TRUSTED_TYPES = [
+    "monitor.classifier.RegimeClassifier",
+    "monitor.classifier.WindowFeatures",
+    "monitor.features.CurrentFeatures",
+    "monitor.plausibility.PlausibilityLimits",
+    "monitor.quality.QualityLimits",
+    "sklearn._loss.link.Interval",
+    "sklearn._loss.link.MultinomialLogit",
+    "sklearn._loss.loss.HalfMultinomialLoss",
+    "sklearn._loss.link.LogitLink",
+    "sklearn._loss.loss.HalfBinomialLoss",
+    "sklearn.ensemble._hist_gradient_boosting.binning._BinMapper",
+    "sklearn.ensemble._hist_gradient_boosting.predictor.TreePredictor",
+]
+
+
+def target(regime: str, period: int | None = None) -> str:
+    """The training target of one window: the regime, with a periodic window's period n as ``periodic:n``."""
+    return f"{regime}:{int(period)}" if regime == "periodic" and period else regime
+
+
+def split_targets(y: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Targets → (regimes, periods; 0 where there is none)."""
+    parts = [str(v).partition(":") for v in y]
+    return (np.array([p[0] for p in parts], dtype=object),
+            np.array([int(p[2]) if p[2] else 0 for p in parts], dtype=int))
+
+
+@dataclass(frozen=True)
+class WindowAnalysis:
+    """What one window gives before the classifier: its features (NaN when gated) and the two verdicts."""
+
+    features: np.ndarray
+    quality: Verdict
+    plausibility: Verdict
+
+    @property
+    def usable(self) -> bool:
+        return self.quality.ok and self.plausibility.ok
+
+
+class WindowFeatures(TransformerMixin, BaseEstimator):
+    """Windows → features (n_windows, n_features), a NaN row for each window the quality gate refuses or the
+    plausibility check rejects (the classifier answers those ``unknown``); stateless.
+
+    The features are ``features`` (a :class:`CurrentFeatures`, default parameters when None) and two more: the
+    strongest line of the demodulated spectrum that is neither a multiple of f_mesh/n (n ≤ ``max_denominator``)
+    nor of the supply frequency, in dB re the mean modulus, and its prominence over the envelope's median floor
+    — a quasi-periodic orbit's incommensurate frequency, which no f_mesh/n line catches.
+    """
+
+    def __init__(self, features: CurrentFeatures | None = None, quality_limits: QualityLimits = DEFAULT_LIMITS,
+                 plausibility_limits: PlausibilityLimits = DEFAULT_PLAUSIBILITY, max_denominator: int = 4):
+        self.features = features
+        self.quality_limits = quality_limits
+        self.plausibility_limits = plausibility_limits
+        self.max_denominator = max_denominator
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.requires_fit = False
+        tags.input_tags.two_d_array = False
+        return tags
+
+    @property
+    def _features(self) -> CurrentFeatures:
+        return CurrentFeatures() if self.features is None else self.features
+
+    def fit(self, X: Sequence[Window], y: object = None) -> WindowFeatures:
+        self._features.fit(X)
+        if not (isinstance(self.max_denominator, int) and self.max_denominator >= 1):
+            raise ValueError(f"max_denominator must be an integer >= 1, got {self.max_denominator!r}")
+        return self
+
+    def transform(self, X: Sequence[Window]) -> np.ndarray:
+        rows = [self.analyse(w).features for w in X]
+        return np.array(rows).reshape(len(rows), len(self.get_feature_names_out()))
+
+    def get_feature_names_out(self, input_features: object = None) -> np.ndarray:
+        return np.array([*self._features.get_feature_names_out(), *INCOMMENSURATE_FEATURES], dtype=object)
+
+    def analyse(self, window: Window) -> WindowAnalysis:
+        """Gate, plausibility and features of one window, from one spectrum."""
+        if not isinstance(window, Window):
+            raise TypeError(f"WindowFeatures takes monitor.window.Window objects, got {type(window).__name__}")
+        n = len(self.get_feature_names_out())
+        # One spectrum for gate, plausibility and features; the gate refuses what cannot have one first.
+        spectral = window.duration_s >= self.quality_limits.min_duration_s and np.all(np.isfinite(window.phases))
+        spec = current_spectrum(window) if spectral else None
+        quality = assess(window, self.quality_limits, spec)
+        if not quality.ok:
+            return WindowAnalysis(np.full(n, np.nan), quality, Verdict())
+        base = self._features.window_features(window, spec)
+        plausible = plausibility(window, self.plausibility_limits, spec, base if self.features is None else None)
+        if not plausible.ok:
+            return WindowAnalysis(np.full(n, np.nan), quality, plausible)
+        names = list(self._features.get_feature_names_out())
+        fm = base[names.index("mesh_frequency_hz")]
+        extra = _incommensurate_line(demodulated_power_rel(spec)[0], spec.df_hz, fm, spec.fundamental_hz,
+                                     self._features, USABLE_NYQUIST_FRACTION * window.fs_hz / 2,
+                                     self.max_denominator)
+        return WindowAnalysis(np.concatenate([base, extra]), quality, plausible)
+
+
+def _incommensurate_line(env_power: np.ndarray, df_hz: float, fm_hz: float, f0_hz: float, features: CurrentFeatures,
+                         f_top_hz: float, max_denominator: int) -> tuple[float, float]:
+    """(level, prominence) in dB of the strongest envelope bin from the floor band's low edge to 2.25 f_mesh that
+    lies further than the line search half-width plus 4 bins from every k f_mesh/n (n ≤ max_denominator) and
+    k f_s."""
+    lo = int(math.ceil(features.floor_band_hz[0] / df_hz))
+    hi = int(min(2.25 * fm_hz, f_top_hz) / df_hz)
+    if hi <= lo:
+        return -300.0, 0.0
+    f = np.arange(lo, hi + 1) * df_hz
+    half = features.search_hz + 4 * df_hz  # where the line's peak may be, plus the Hann main lobe and first side lobes
+    keep = np.ones(f.size, dtype=bool)
+    for base in [fm_hz / n for n in range(1, max_denominator + 1)] + [f0_hz]:
+        keep &= np.abs(f / base - np.rint(f / base)) * base > half
+    p = env_power[lo: hi + 1]
+    if not np.any(keep):
+        return -300.0, 0.0
+    level = 10 * math.log10(max(float(p[keep].max()), TINY))
+    floor = 10 * math.log10(max(float(np.median(p)), TINY))
+    return level, level - floor
+
+
+class RegimeClassifier(ClassifierMixin, BaseEstimator):
+    """Regime classifier over feature rows with an ``unknown`` outcome, plus a period-n classifier.
+
+    ``estimator`` classifies usable rows (a NaN row, from a gated window, is ``unknown`` with probability 1);
+    ``predict`` says ``unknown`` as well when the top probability is under ``min_probability``. Targets are
+    :func:`target` strings; ``period_estimator`` learns n from the periodic rows (a single n seen in training
+    is predicted as that n).
+    """
+
+    def __init__(self, estimator: BaseEstimator | None = None, period_estimator: BaseEstimator | None = None,
+                 min_probability: float = 0.5):
+        self.estimator = estimator
+        self.period_estimator = period_estimator
+        self.min_probability = min_probability
+
+    def fit(self, X: np.ndarray, y: Sequence[str]) -> RegimeClassifier:
+        X = np.asarray(X, dtype=float)
+        regime, period = split_targets(y)
+        usable = ~_gated(X)
+        if not np.any(usable):
+            raise ValueError("no usable window to train on: every window was refused or implausible")
+        unexpected = set(regime[usable]) - set(CLASSES)
+        if unexpected:
+            raise ValueError(f"targets must be among {CLASSES}, got {sorted(unexpected)}")
+        self.estimator_ = clone(self.estimator or _default_estimator()).fit(X[usable], regime[usable])
+        self.classes_ = np.array([*self.estimator_.classes_, UNKNOWN], dtype=object)
+        periodic = usable & (regime == "periodic") & (period > 0)
+        self.periods_ = np.unique(period[periodic])
+        self.period_estimator_ = None
+        if self.periods_.size > 1:
+            est = self.period_estimator or _default_estimator()
+            self.period_estimator_ = clone(est).fit(X[periodic], period[periodic])
+        self.n_features_in_ = X.shape[1]
+        return self
+
+    def predict_proba(self, X: np.ndarray) -> np.ndarray:
+        X = np.asarray(X, dtype=float)
+        out = np.zeros((X.shape[0], self.classes_.size))
+        gated = _gated(X)
+        out[gated, -1] = 1.0
+        if np.any(~gated):
+            out[~gated, :-1] = self.estimator_.predict_proba(X[~gated])
+        return out
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        p = self.predict_proba(X)
+        label = self.classes_[np.argmax(p, axis=1)]
+        label[p.max(axis=1) < self.min_probability] = UNKNOWN
+        return label
+
+    def predict_period(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(period n, its probability) per row, n = 0 where there is none (no periodic class in training)."""
+        X = np.asarray(X, dtype=float)
+        n = np.zeros(X.shape[0], dtype=int)
+        prob = np.zeros(X.shape[0])
+        usable = ~_gated(X)
+        if self.period_estimator_ is not None and np.any(usable):
+            p = self.period_estimator_.predict_proba(X[usable])
+            n[usable] = self.period_estimator_.classes_[np.argmax(p, axis=1)]
+            prob[usable] = p.max(axis=1)
+        elif self.periods_.size == 1:
+            n[usable], prob[usable] = self.periods_[0], 1.0
+        return n, prob
+
+
+def _gated(X: np.ndarray) -> np.ndarray:
+    return np.all(np.isnan(X), axis=1)
+
+
+def _default_estimator() -> BaseEstimator:
+    return HistGradientBoostingClassifier(max_iter=200, learning_rate=0.1, max_leaf_nodes=15,
+                                          l2_regularization=1.0, early_stopping=False, random_state=0)
+
+
+def make_model(estimator: BaseEstimator | None = None, *, min_probability: float = 0.5, seed: int = 0) -> Pipeline:
+    """The pipeline, untrained; ``estimator`` the regime classifier (HistGradientBoosting by default), seeded."""
+    est = _default_estimator() if estimator is None else estimator
+    if "random_state" in est.get_params():
+        est = clone(est).set_params(random_state=seed)
+    period = clone(_default_estimator()).set_params(random_state=seed)
+    return Pipeline([("features", WindowFeatures()), ("scaler", StandardScaler()),
+                     ("classifier", RegimeClassifier(est, period, min_probability))])
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """What serving answers for one window. ``status``: ``classified``, ``abstained`` (evidence too weak for a
+    class), ``implausible`` (unlike the asset's motor) or ``refused`` (quality gate); the label is ``unknown``
+    for all but the first. ``period`` is None unless the period's evidence stands above the noise floor."""
+
+    label: str
+    status: str
+    probabilities: dict[str, float]
+    period: int | None
+    quality: Verdict
+    plausibility: Verdict
+    reasons: tuple[Reason, ...]
+
+    def to_dict(self) -> dict:
+        return {"label": self.label, "status": self.status, "probabilities": self.probabilities,
+                "period": self.period, "quality": self.quality.to_dict(),
+                "plausibility": self.plausibility.to_dict(),
+                "reasons": [{"code": r.code, "message": r.message} for r in self.reasons]}
+
+
+#: A period n > 1 is reported only when the f_s ± f_mesh/n line stands this far above the noise floor.
+PERIOD_MARGIN_DB = 10.0
+#: ... and when the period classifier gives n at least this probability.
+PERIOD_MIN_PROBABILITY = 0.8
+
+
+def classify_window(model: Pipeline, window: Window) -> Prediction:
+    """The single serving entry point: ``model`` (from :func:`make_model`, fitted) on one window."""
+    analysis = model.named_steps["features"].analyse(window)
+    rest = model[1:]
+    row = analysis.features[None, :]
+    proba = rest.predict_proba(row)[0]
+    label = str(rest.predict(row)[0])
+    classes = [str(c) for c in rest.classes_]
+    probabilities = {c: float(p) for c, p in zip(classes, proba, strict=True)}
+    reasons: tuple[Reason, ...] = analysis.quality.reasons + analysis.plausibility.reasons
+    period = None
+    if not analysis.quality.ok:
+        status = "refused"
+    elif not analysis.plausibility.ok:
+        status = "implausible"
+    elif label == UNKNOWN:
+        status = "abstained"
+        threshold = model.named_steps["classifier"].min_probability
+        reasons = (Reason("low_confidence", f"the most likely class ({classes[int(np.argmax(proba))]}) has "
+                                            f"probability {proba.max():.2f}, under {threshold:g}: the regime "
+                                            "evidence does not stand clear of the noise"),)
+    else:
+        status = "classified"
+        if label == "periodic":
+            period, why = _period(model, analysis.features, rest[:-1].transform(row))
+            reasons = reasons + why
+    return Prediction(label, status, probabilities, period, analysis.quality, analysis.plausibility, reasons)
+
+
+def _period(model: Pipeline, features: np.ndarray, row: np.ndarray) -> tuple[int | None, tuple[Reason, ...]]:
+    """The period n where its evidence allows: classifier confident, and for n > 1 its f_mesh/n line (the
+    stronger side) standing PERIOD_MARGIN_DB above the noise floor."""
+    n, prob = (v[0] for v in model.named_steps["classifier"].predict_period(row))
+    if n == 0 or prob < PERIOD_MIN_PROBABILITY:
+        return None, (Reason("period_uncertain", f"period classifier: n = {n} with probability {prob:.2f}"),)
+    if n == 1:
+        return 1, ()
+    names = list(model.named_steps["features"].get_feature_names_out())
+    ratio = _ratio_name(1 / n)
+    if f"line_fs-{ratio}fm_db" not in names:
+        return None, (Reason("period_undetectable", f"no line feature at f_mesh/{n}"),)
+    line = max(features[names.index(f"line_fs-{ratio}fm_db")], features[names.index(f"line_fs+{ratio}fm_db")])
+    floor = features[names.index("floor_noise_db")]
+    if line - floor < PERIOD_MARGIN_DB:
+        return None, (Reason("period_undetectable", f"the f_s ± f_mesh/{n} line ({line:.1f} dB) stands "
+                                                    f"{line - floor:.1f} dB above the noise floor, under "
+                                                    f"{PERIOD_MARGIN_DB:g} dB"),)
+    return int(n), ()
+
+
+def save_model(model: Pipeline, path: Path) -> None:
+    """A skops file (never pickle)."""
+    import skops.io as sio
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    sio.dump(model, path)
+
+
+def load_model(path: Path) -> Pipeline:
+    """Load a skops model file; refuses (skops' UntrustedTypesFoundException) any type outside skops' safe set
+    and :data:`TRUSTED_TYPES`."""
+    import skops.io as sio
+
+    return sio.load(path, trusted=TRUSTED_TYPES)
+
+
+def model_hash(model: object) -> str:
+    """SHA-256 of a canonical form of an estimator's parameters and fitted state (every attribute, arrays by
+    dtype, shape and bytes): equal for equal fits, unlike skops' zip bytes."""
+    digest = hashlib.sha256()
+    digest.update(json.dumps(_canonical(model), sort_keys=True, separators=(",", ":")).encode())
+    return digest.hexdigest()
+
+
+def _canonical(obj: object) -> object:
+    if isinstance(obj, np.ndarray):
+        if obj.dtype == object:
+            return ["object_array", list(obj.shape), [_canonical(v) for v in obj.ravel()]]
+        data = hashlib.sha256(np.ascontiguousarray(obj).tobytes()).hexdigest()
+        return ["array", obj.dtype.str, list(obj.shape), data]
+    if isinstance(obj, np.generic):
+        return _canonical(obj.item())
+    if isinstance(obj, float):
+        return repr(obj)
+    if obj is None or isinstance(obj, bool | int | str):
+        return obj
+    if isinstance(obj, dict):
+        return {str(k): _canonical(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_canonical(v) for v in obj]
+    name = f"{type(obj).__module__}.{type(obj).__qualname__}"
+    state = getattr(obj, "__dict__", None)
+    if state is None and hasattr(obj, "__getstate__"):
+        state = obj.__getstate__()
+    return [name, _canonical(state)] if isinstance(state, dict) else [name]

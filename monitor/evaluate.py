@@ -1,0 +1,252 @@
+"""Held-out evaluation of the regime classifier and the two baselines at several SNRs (issue 6, ``epg evaluate``).
+
+The folds are :func:`monitor.training.grouped_folds` over the operating points; a window at any SNR is in the
+test fold of its point. Each fold's model is a clone of the given model's classifier steps (same parameters),
+trained on the other folds' windows at the training SNRs, so nothing here is in-sample. Reported per SNR:
+macro-F1 and confusion matrices per fold and pooled, coverage (share not ``unknown``) and accuracy on what is
+covered, chaotic-vs-regular F1; the expected calibration error (equal-mass bins, bootstrapped over operating
+points) with a reliability plot; and the detectability table — per class, its distinguishing evidence in the
+clean windows (dB re the fundamental) against the per-bin noise floor at each SNR.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from sklearn.base import clone
+from sklearn.metrics import confusion_matrix, f1_score
+from sklearn.pipeline import Pipeline
+
+from monitor.analysis import current_spectrum, noise_floor_db
+from monitor.baselines import VisualRule, peak_levels, zero_one_labels
+from monitor.classifier import CLASSES, UNKNOWN, WindowFeatures, split_targets
+from monitor.training import LabelledWindows, grouped_folds, macro_f1, training_set
+
+EVAL_SNR_DB: tuple[float | None, ...] = (None, 70.0, 50.0, 30.0)
+PREDICTED = (*CLASSES, UNKNOWN)
+
+
+def _name(snr: float | None) -> str:
+    return "clean" if snr is None else f"{snr:g} dB"
+
+
+def expected_calibration_error(confidence: np.ndarray, correct: np.ndarray, n_bins: int = 10) -> float:
+    """ECE with equal-mass bins: the mean over bins of |accuracy − mean confidence|, weighted by bin size."""
+    if confidence.size == 0:
+        return float("nan")
+    order = np.argsort(confidence, kind="stable")
+    bins = np.array_split(order, min(n_bins, confidence.size))
+    return float(sum(b.size * abs(correct[b].mean() - confidence[b].mean()) for b in bins) / confidence.size)
+
+
+def bootstrap_ece(confidence: np.ndarray, correct: np.ndarray, points: np.ndarray, n_boot: int = 200,
+                  seed: int = 0) -> dict:
+    """ECE and its 5–95 % interval, resampling operating points (not windows: windows of a point are alike)."""
+    ids = np.unique(points)
+    if ids.size == 0:
+        return {"ece": float("nan"), "p05": float("nan"), "p95": float("nan"), "windows": 0}
+    rows = {p: np.flatnonzero(points == p) for p in ids}
+    rng = np.random.default_rng(seed)
+    draws = []
+    for _ in range(n_boot):
+        idx = np.concatenate([rows[p] for p in rng.choice(ids, ids.size)])
+        draws.append(expected_calibration_error(confidence[idx], correct[idx]))
+    return {"ece": expected_calibration_error(confidence, correct), "p05": float(np.percentile(draws, 5)),
+            "p95": float(np.percentile(draws, 95)), "windows": int(confidence.size)}
+
+
+def _scores(true: np.ndarray, predicted: np.ndarray, fold: np.ndarray, n_folds: int) -> dict:
+    covered = predicted != UNKNOWN
+    chaos_true, chaos_pred = true == "chaotic", predicted == "chaotic"
+    per_fold = [macro_f1(true[fold == k], predicted[fold == k]) for k in range(n_folds) if np.any(fold == k)]
+    return {
+        "macro_f1": macro_f1(true, predicted),
+        "macro_f1_per_fold": per_fold,
+        "macro_f1_fold_std": float(np.std(per_fold)) if per_fold else float("nan"),
+        "chaotic_vs_regular_f1": float(f1_score(chaos_true, chaos_pred, zero_division=0)),
+        "coverage": float(covered.mean()) if true.size else float("nan"),
+        "accuracy_covered": float(np.mean(true[covered] == predicted[covered])) if covered.any() else float("nan"),
+        "confusion": confusion_matrix(true, predicted, labels=list(PREDICTED))[: len(CLASSES)].tolist(),
+        "confusion_per_fold": [confusion_matrix(true[fold == k], predicted[fold == k],
+                                                labels=list(PREDICTED))[: len(CLASSES)].tolist()
+                               for k in range(n_folds)],
+    }
+
+
+def _evidence(features: np.ndarray, names: list[str], regime: np.ndarray, period: np.ndarray) -> dict:
+    """Per class, the distinguishing evidence level of each clean window (dB): chaos its broadband floor
+    (20–400 Hz), a period-n orbit its f_s ± f_mesh/n line (the stronger side; n ∈ {1, 2, 4}), quasi-periodic its
+    strongest incommensurate envelope line (dB re the mean modulus)."""
+    col = {n: i for i, n in enumerate(names)}
+    out: dict[str, list[float]] = {c: [] for c in CLASSES}
+    for x, r, n in zip(features, regime, period, strict=True):
+        if np.all(np.isnan(x)):
+            continue
+        if r == "chaotic":
+            out[r].append(x[col["floor_band_db"]])
+        elif r == "quasi_periodic":
+            out[r].append(x[col["envelope_incommensurate_db"]])
+        elif n in (1, 2, 4):
+            ratio = {1: "1", 2: "1/2", 4: "1/4"}[n]
+            out[r].append(max(x[col[f"line_fs-{ratio}fm_db"]], x[col[f"line_fs+{ratio}fm_db"]]))
+    return out
+
+
+def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[float | None] = (None, 70.0, 50.0),
+             eval_snr_db: Sequence[float | None] = EVAL_SNR_DB, n_folds: int = 5, cells_per_axis: int = 4,
+             seed: int = 0, n_boot: int = 200) -> dict:
+    """Cross-validated metrics of ``model``'s parameters and of both baselines (see the module docstring)."""
+    fe: WindowFeatures = model.named_steps["features"]
+    names = list(fe.get_feature_names_out())
+    train_set = training_set(data, train_snr_db, seed)
+    X_train = fe.transform(train_set.windows)
+    point_folds = grouped_folds(train_set, n_folds, cells_per_axis, seed)
+    fold_of = {p: k for k, (_, test) in enumerate(point_folds) for p in train_set.points[test]}
+    k_folds = len(point_folds)
+    train_fold = np.array([fold_of[p] for p in train_set.points])
+    train_regime = train_set.regimes
+    usable_train = ~np.all(np.isnan(X_train), axis=1)
+    train_peaks = [peak_levels(w, fe) if u else None for w, u in zip(train_set.windows, usable_train, strict=True)]
+
+    heads, rules = [], []
+    for k in range(k_folds):
+        rows = np.flatnonzero(train_fold != k)
+        heads.append(clone(model[1:]).fit(X_train[rows], train_set.targets[rows]))
+        fit_rows = [i for i in rows if usable_train[i]]
+        rules.append(VisualRule().fit([train_peaks[i] for i in fit_rows], train_regime[fit_rows]))
+
+    report: dict = {"folds": k_folds, "cells_per_axis": cells_per_axis, "train_snr_db": [_name(s) for s in
+                                                                                          train_snr_db],
+                    "windows_per_snr": len(data.at_snr(None)), "points": int(np.unique(data.points).size),
+                    "visual_rule_threshold_db": [r.threshold_db_ for r in rules], "snr": {}}
+    reliability = {}
+    evidence = None
+    for snr in eval_snr_db:
+        s = data.at_snr(snr, seed)
+        X = fe.transform(s.windows)
+        regime, period = split_targets(s.targets)
+        fold = np.array([fold_of[p] for p in s.points])
+        usable = ~np.all(np.isnan(X), axis=1)
+        classes = np.asarray(heads[0].classes_)
+        proba = np.zeros((len(s), classes.size))
+        pred = np.empty(len(s), dtype=object)
+        visual = np.empty(len(s), dtype=object)
+        peaks = [peak_levels(w, fe) if u else None for w, u in zip(s.windows, usable, strict=True)]
+        for k in range(k_folds):
+            rows = np.flatnonzero(fold == k)
+            cols = [int(np.flatnonzero(classes == c)[0]) for c in heads[k].classes_]
+            proba[np.ix_(rows, cols)] = heads[k].predict_proba(X[rows])
+            pred[rows] = heads[k].predict(X[rows])
+            visual[rows] = rules[k].predict([peaks[i] for i in rows])
+        zero_one, samples = zero_one_labels(s.windows, usable, seed)
+        top = proba[:, : len(CLASSES)]
+        conf = top.max(axis=1)
+        correct = np.array(CLASSES, dtype=object)[np.argmax(top, axis=1)] == regime
+        floors = np.array([noise_floor_db(current_spectrum(w), w.fs_hz) for w in s.windows])
+        report["snr"][_name(snr)] = {
+            "windows": len(s), "usable": int(usable.sum()),
+            "noise_floor_db_expected": None if snr is None else -snr - 35.0,
+            "noise_floor_db_measured": float(np.median(floors)),
+            "classifier": _scores(regime, pred, fold, k_folds),
+            "zero_one_test": {**_scores(regime, zero_one, fold, k_folds),
+                              "samples_per_window": float(np.median(samples[usable])) if usable.any() else 0.0},
+            "visual_rule": _scores(regime, visual, fold, k_folds),
+            "calibration": bootstrap_ece(conf[usable], correct[usable], s.points[usable], n_boot, seed),
+        }
+        reliability[_name(snr)] = (conf[usable], correct[usable])
+        if snr is None:
+            evidence = _evidence(X, names, regime, period)
+    report["detectability"] = _detectability(evidence or {c: [] for c in CLASSES}, report["snr"])
+    pooled_rows = [reliability[k] for k in reliability if report["snr"][k]["usable"]]
+    if pooled_rows:
+        c = np.concatenate([r[0] for r in pooled_rows])
+        ok = np.concatenate([r[1] for r in pooled_rows])
+        report["ece_pooled"] = expected_calibration_error(c, ok)
+    report["_reliability"] = reliability
+    return report
+
+
+def _detectability(evidence: dict[str, list[float]], snr: dict) -> dict:
+    out = {}
+    for c in CLASSES:
+        v = np.asarray(evidence[c], dtype=float)
+        v = v[np.isfinite(v)]
+        row = {"windows": int(v.size)}
+        if v.size:
+            row.update(median_db=float(np.median(v)), p10_db=float(np.percentile(v, 10)),
+                       p90_db=float(np.percentile(v, 90)))
+            row["margin_db"] = {k: float(np.median(v) - s["noise_floor_db_measured"]) for k, s in snr.items()}
+        out[c] = row
+    return out
+
+
+def reliability_plot(reliability: dict[str, tuple[np.ndarray, np.ndarray]], path: Path, n_bins: int = 10) -> None:
+    """Accuracy against confidence per equal-mass bin, one line per SNR."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 5))
+    ax.plot([0, 1], [0, 1], color="0.6", lw=1, ls="--", label="perfect")
+    for name, (conf, correct) in reliability.items():
+        if conf.size == 0:
+            continue
+        order = np.argsort(conf, kind="stable")
+        bins = np.array_split(order, min(n_bins, conf.size))
+        ax.plot([conf[b].mean() for b in bins], [correct[b].mean() for b in bins], marker="o", label=name)
+    ax.set(xlabel="confidence (top-class probability)", ylabel="accuracy", xlim=(0, 1.02), ylim=(0, 1.02),
+           title="Reliability (held-out folds, equal-mass bins)")
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def markdown(report: dict) -> str:
+    """The report's tables as markdown."""
+    lines = [f"Held-out evaluation: {report['folds']} grouped folds over cells of the operating points "
+             f"({report['points']} points, {report['windows_per_snr']} windows per SNR); classifier trained at "
+             f"{', '.join(report['train_snr_db'])}.", "",
+             "| SNR | usable | classifier macro-F1 (fold std) | coverage | accuracy covered | chaotic-vs-regular F1 "
+             "| 0–1 test macro-F1 | visual rule macro-F1 | ECE [5–95 %] |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name, s in report["snr"].items():
+        c, z, v, e = s["classifier"], s["zero_one_test"], s["visual_rule"], s["calibration"]
+        lines.append(f"| {name} | {s['usable']}/{s['windows']} | {c['macro_f1']:.3f} ({c['macro_f1_fold_std']:.3f}) "
+                     f"| {c['coverage']:.2f} | {c['accuracy_covered']:.3f} | {c['chaotic_vs_regular_f1']:.3f} | "
+                     f"{z['macro_f1']:.3f} | {v['macro_f1']:.3f} | {e['ece']:.3f} [{e['p05']:.3f}–{e['p95']:.3f}] |")
+    z_samples = [s["zero_one_test"]["samples_per_window"] for s in report["snr"].values()]
+    lines += ["", f"0–1 test: {max(z_samples):.0f} samples per window (one per estimated mesh period). Visual rule "
+                  f"thresholds per fold (dB re mean modulus): {report['visual_rule_threshold_db']}.", "",
+              "Detectability (clean windows; dB re the fundamental, quasi-periodic: envelope line dB re the mean "
+              "modulus) against the measured per-bin noise floor:", "",
+              "| class | windows | median | p10–p90 | " + " | ".join(f"margin {k}" for k in report["snr"]) + " |",
+              "|---|---|---|---|" + "---|" * len(report["snr"])]
+    for c, row in report["detectability"].items():
+        if "median_db" not in row:
+            lines.append(f"| {c} | 0 | – | – |" + " – |" * len(report["snr"]))
+            continue
+        lines.append(f"| {c} | {row['windows']} | {row['median_db']:.1f} | {row['p10_db']:.1f} to "
+                     f"{row['p90_db']:.1f} | " + " | ".join(f"{m:.1f}" for m in row["margin_db"].values()) + " |")
+    floors = ", ".join(f"{k}: {s['noise_floor_db_measured']:.1f}" for k, s in report["snr"].items())
+    lines += ["", f"Measured noise floor per bin (dB re the fundamental): {floors}.", "",
+              "Pooled confusion (rows true chaotic, periodic, quasi_periodic; columns + unknown):", ""]
+    for name, s in report["snr"].items():
+        lines.append(f"- {name}: classifier {s['classifier']['confusion']}, 0–1 {s['zero_one_test']['confusion']}, "
+                     f"visual {s['visual_rule']['confusion']}")
+    return "\n".join(lines) + "\n"
+
+
+def write_report(report: dict, out: Path) -> tuple[Path, Path, Path]:
+    """evaluation.json, evaluation.md and reliability.png in ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    reliability_plot(report["_reliability"], out / "reliability.png")
+    public = {k: v for k, v in report.items() if not k.startswith("_")}
+    (out / "evaluation.json").write_text(json.dumps(public, indent=1, default=float) + "\n")
+    (out / "evaluation.md").write_text(markdown(report))
+    return out / "evaluation.json", out / "evaluation.md", out / "reliability.png"

@@ -1,0 +1,268 @@
+"""Labelled windows, grouped cross-validation over contiguous cells of the operating-point space, training.
+
+A window's label is its run's simulator ground truth; windows of one run (one operating point) are strongly
+alike, and so are runs at neighbouring operating points. So folds never split a point, and group whole
+*cells*: each knob that varies is cut into ``cells_per_axis`` runs of consecutive values, a cell is one run per
+knob, and sklearn's StratifiedGroupKFold deals the cells to folds keeping each class in every test fold when
+the cells allow it.
+
+The reader of the dataset format (``DIR/dataset.json``, ``manifest.parquet``, ``signals.zarr``) is
+:func:`open_dataset`; it is the minimal one this module needs until ``sim.dataset`` lands, and reads exactly
+that contract.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+from sklearn.base import clone
+from sklearn.metrics import f1_score
+from sklearn.model_selection import StratifiedGroupKFold
+from sklearn.pipeline import Pipeline
+
+from monitor.classifier import CLASSES, split_targets, target
+from monitor.window import Asset, Window
+from sim.params import MotorParams, OperatingPoint
+from sim.sensor import SensorModel
+
+#: The operating-point fields a cell may be cut along (those that vary in a dataset).
+OPERATING_FIELDS = tuple(f.name for f in fields(OperatingPoint))
+
+
+@dataclass(frozen=True)
+class LabelledWindows:
+    """Windows with their targets (:func:`monitor.classifier.target`), operating-point ids, SNR (NaN clean),
+    and the operating point of each (field → array) for the cells."""
+
+    windows: list[Window]
+    targets: np.ndarray
+    points: np.ndarray
+    snr_db: np.ndarray
+    operating: dict[str, np.ndarray]
+    source_hash: str = ""
+
+    def __len__(self) -> int:
+        return len(self.windows)
+
+    @property
+    def regimes(self) -> np.ndarray:
+        return split_targets(self.targets)[0]
+
+    def subset(self, index: np.ndarray) -> LabelledWindows:
+        index = np.asarray(index, dtype=int)
+        return LabelledWindows([self.windows[i] for i in index], self.targets[index], self.points[index],
+                               self.snr_db[index], {k: v[index] for k, v in self.operating.items()},
+                               self.source_hash)
+
+    def at_snr(self, snr_db: float | None, seed: int = 0) -> LabelledWindows:
+        """The windows at ``snr_db`` (None: clean): the dataset's own where it has any, else its clean windows
+        with the sensor model's white noise at that SNR on current and voltage (seeded per window)."""
+        if snr_db is None:
+            return self.subset(np.flatnonzero(np.isnan(self.snr_db)))
+        own = np.flatnonzero(np.isclose(self.snr_db, snr_db))
+        if own.size:
+            return self.subset(own)
+        clean = self.subset(np.flatnonzero(np.isnan(self.snr_db)))
+        noisy = [with_noise(w, snr_db, seed=(seed, i, int(round(snr_db * 1000))))
+                 for i, w in enumerate(clean.windows)]
+        return LabelledWindows(noisy, clean.targets, clean.points, np.full(len(clean), float(snr_db)),
+                               clean.operating, clean.source_hash)
+
+
+def with_noise(window: Window, snr_db: float, seed: Sequence[int] | int) -> Window:
+    """``window`` with the sensor model's white noise at ``snr_db`` (fundamental over noise in 0 to fs/2)."""
+    sensor = SensorModel(fs_hz=window.fs_hz, window_s=window.duration_s, current_snr_db=snr_db,
+                         voltage_snr_db=None if window.voltage_v is None else snr_db)
+    draws = {"start_sample": 0, "noise_seed": int(np.random.default_rng(seed).integers(0, 2**63 - 1)),
+             "current_gain": [1.0] * 3, "current_offset_a": [0.0] * 3, "voltage_gain": [1.0] * 3,
+             "voltage_offset_v": [0.0] * 3}
+    phases = window.phases
+    current = phases if phases.shape[1] == 3 else np.repeat(phases, 3, axis=1)
+    sw = sensor.replay(current, window.voltage_v, window.fs_hz, draws)
+    cur = sw.current_a if phases.shape[1] == 3 else sw.current_a[:, 0]
+    return Window(cur, sw.voltage_v, window.fs_hz, window.asset, window.speed_rpm)
+
+
+def cells(operating: dict[str, np.ndarray], cells_per_axis: int = 4) -> np.ndarray:
+    """Cell id of each row: every field that varies cut into ``cells_per_axis`` runs of consecutive distinct
+    values (so a sweep's neighbours share a cell), combined over the fields."""
+    ids = np.zeros(len(next(iter(operating.values()))), dtype=np.int64)
+    for name in sorted(operating):
+        values = np.asarray(operating[name], dtype=float)
+        distinct = np.unique(values[np.isfinite(values)])
+        if distinct.size < 2:
+            continue
+        edges = distinct[np.linspace(0, distinct.size, cells_per_axis + 1).astype(int)[1:-1]]
+        ids = ids * cells_per_axis + np.searchsorted(edges, np.nan_to_num(values, nan=-np.inf), side="right")
+    return ids
+
+
+def grouped_folds(data: LabelledWindows, n_folds: int = 5, cells_per_axis: int = 4,
+                  seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(train, test) indices of grouped k-fold over cells; fewer folds if there are fewer cells."""
+    groups = cells(data.operating, cells_per_axis)
+    n = min(n_folds, np.unique(groups).size)
+    if n < 2:
+        raise ValueError(f"grouped cross-validation needs at least 2 cells of operating points, got {n}")
+    cv = StratifiedGroupKFold(n_splits=n, shuffle=True, random_state=seed)
+    return list(cv.split(np.zeros(len(data)), data.regimes, groups))
+
+
+@dataclass(frozen=True)
+class CrossValidation:
+    """Out-of-fold results: ``fold`` of each window (its test fold), and per window the held-out probabilities
+    (columns ``classes``) and label of the model trained on the other folds."""
+
+    fold: np.ndarray
+    classes: np.ndarray
+    proba: np.ndarray
+    predicted: np.ndarray
+
+
+def training_set(data: LabelledWindows, snr_levels: Sequence[float | None], seed: int = 0) -> LabelledWindows:
+    """The trainable windows at each SNR level, concatenated (the model learns what noise does to features)."""
+    parts = [data.at_snr(s, seed) for s in snr_levels]
+    return LabelledWindows([w for p in parts for w in p.windows], np.concatenate([p.targets for p in parts]),
+                           np.concatenate([p.points for p in parts]), np.concatenate([p.snr_db for p in parts]),
+                           {k: np.concatenate([p.operating[k] for p in parts]) for k in data.operating},
+                           data.source_hash)
+
+
+def cross_validate(model: Pipeline, data: LabelledWindows, features: np.ndarray,
+                   folds: list[tuple[np.ndarray, np.ndarray]]) -> CrossValidation:
+    """Fit the classifier part of ``model`` (a clone) on each fold's training rows of precomputed ``features``
+    (the feature step is stateless) and predict its test rows."""
+    fold = np.full(len(data), -1)
+    proba, predicted, classes = None, np.empty(len(data), dtype=object), None
+    for k, (train, test) in enumerate(folds):
+        head = clone(model[1:]).fit(features[train], data.targets[train])
+        if classes is None:
+            classes = head.classes_
+            proba = np.zeros((len(data), classes.size))
+        proba[np.ix_(test, _columns(head.classes_, classes))] = head.predict_proba(features[test])
+        predicted[test] = head.predict(features[test])
+        fold[test] = k
+    return CrossValidation(fold, classes, proba, predicted)
+
+
+def _columns(have: np.ndarray, want: np.ndarray) -> np.ndarray:
+    """Positions in ``want`` of the classes ``have`` (a fold may miss a class)."""
+    return np.array([int(np.flatnonzero(want == c)[0]) for c in have])
+
+
+def macro_f1(true: np.ndarray, predicted: np.ndarray) -> float:
+    """Macro-F1 over the regime classes present in ``true``; ``unknown`` counts as a wrong answer."""
+    labels = [c for c in CLASSES if np.any(true == c)]
+    return float(f1_score(true, predicted, labels=labels, average="macro", zero_division=0))
+
+
+def train(model: Pipeline, data: LabelledWindows, *, snr_levels: Sequence[float | None] = (None, 70.0, 50.0),
+          n_folds: int = 5, cells_per_axis: int = 4, seed: int = 0) -> dict:
+    """Grouped CV of ``model`` on ``data`` at ``snr_levels``, then the fit on all of it (``model`` is fitted in
+    place). Returns the metrics (macro-F1 per fold, mean and spread) and the fold layout."""
+    full = training_set(data, snr_levels, seed)
+    features = model.named_steps["features"].fit(full.windows).transform(full.windows)
+    folds = grouped_folds(full, n_folds, cells_per_axis, seed)
+    cv = cross_validate(model, full, features, folds)
+    regimes = full.regimes
+    per_fold = [macro_f1(regimes[test], cv.predicted[test]) for _, test in folds]
+    model[1:].fit(features, full.targets)  # the same step objects: fits ``model`` (its feature step is stateless)
+    return {
+        "cv": {"folds": len(folds), "cells_per_axis": cells_per_axis, "snr_levels_db": _snr_names(snr_levels),
+               "macro_f1_per_fold": per_fold, "macro_f1_mean": float(np.mean(per_fold)),
+               "macro_f1_std": float(np.std(per_fold)),
+               "test_classes_per_fold": [sorted(set(regimes[test])) for _, test in folds]},
+        "windows": len(full), "points": int(np.unique(full.points).size),
+        "windows_per_class": {c: int(np.sum(regimes == c)) for c in CLASSES},
+    }
+
+
+def _snr_names(levels: Sequence[float | None]) -> list[str | float]:
+    return ["clean" if s is None else float(s) for s in levels]
+
+
+# --- the dataset contract ---------------------------------------------------------------------------------------
+
+@dataclass
+class Dataset:
+    """An opened dataset folder: ``manifest`` (pandas DataFrame, one row per window), ``asset``, the config."""
+
+    path: Path
+    config: dict
+    manifest: object
+    asset: Asset
+    _signals: object
+
+    def window(self, i: int) -> Window:
+        row = self.manifest.iloc[int(i)]
+        k = int(row["array_index"])
+        voltage = self._signals["voltage_v"][k] if "voltage_v" in self._signals else None
+        return Window(np.asarray(self._signals["current_a"][k], dtype=float),
+                      None if voltage is None else np.asarray(voltage, dtype=float), float(row["fs_hz"]), self.asset)
+
+    def windows(self, rows: Sequence[int]) -> list[Window]:
+        return [self.window(i) for i in rows]
+
+    @property
+    def trainable(self) -> np.ndarray:
+        return np.flatnonzero(self.manifest["trainable"].to_numpy(dtype=bool))
+
+
+def asset_from_dict(d: dict) -> Asset:
+    return Asset(MotorParams(**d["motor"]), int(d["sun_teeth"]), int(d["planet_teeth"]), int(d["ring_teeth"]),
+                 int(d["planets"]))
+
+
+def asset_to_dict(asset: Asset) -> dict:
+    return asdict(asset)
+
+
+def open_dataset(path: Path) -> Dataset:
+    """Open ``path`` (dataset.json, manifest.parquet, signals.zarr); ValueError naming what is missing."""
+    import pandas as pd
+    import zarr
+
+    path = Path(path)
+    for name in ("dataset.json", "manifest.parquet", "signals.zarr"):
+        if not (path / name).exists():
+            raise ValueError(f"{path} is not a dataset: {name} is missing")
+    config = json.loads((path / "dataset.json").read_text())
+    if "asset" not in config:
+        raise ValueError(f"{path}/dataset.json has no 'asset'")
+    manifest = pd.read_parquet(path / "manifest.parquet")
+    missing = {"window_id", "point_id", "array_index", "regime", "period", "trainable", "snr_db", "fs_hz"}
+    missing -= set(manifest.columns)
+    if missing:
+        raise ValueError(f"{path}/manifest.parquet lacks columns {sorted(missing)}")
+    return Dataset(path, config, manifest, asset_from_dict(config["asset"]), zarr.open_group(path / "signals.zarr",
+                                                                                              mode="r"))
+
+
+def dataset_hash(path: Path) -> str:
+    """SHA-256 over the dataset's config, manifest and signal arrays (their values, not their files' bytes)."""
+    ds = open_dataset(path)
+    digest = hashlib.sha256()
+    digest.update(json.dumps(ds.config, sort_keys=True).encode())
+    digest.update(ds.manifest.to_csv(index=False).encode())
+    for name in sorted(ds._signals.array_keys()):
+        digest.update(name.encode())
+        digest.update(np.ascontiguousarray(ds._signals[name][...]).tobytes())
+    return digest.hexdigest()
+
+
+def labelled_from_dataset(path: Path) -> LabelledWindows:
+    """The dataset's trainable windows as :class:`LabelledWindows`."""
+    ds = open_dataset(path)
+    rows = ds.trainable
+    m = ds.manifest.iloc[rows]
+    periods = m["period"].to_numpy(dtype=float, na_value=np.nan)
+    targets = np.array([target(r, None if not np.isfinite(p) else int(p))
+                        for r, p in zip(m["regime"], periods, strict=True)], dtype=object)
+    operating = {f: m[f].to_numpy(dtype=float, na_value=np.nan) for f in OPERATING_FIELDS if f in m.columns}
+    return LabelledWindows(ds.windows(rows), targets, m["point_id"].astype(str).to_numpy(dtype=object),
+                           m["snr_db"].to_numpy(dtype=float, na_value=np.nan), operating, dataset_hash(path))

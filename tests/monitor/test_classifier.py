@@ -1,0 +1,220 @@
+"""The regime classifier: gate and plausibility flow through, unknown, determinism, model files, grouped CV."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import skops.io as sio
+from labelled import damping_sweep, labelled_windows
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.ensemble import HistGradientBoostingClassifier
+
+from monitor.classifier import (
+    CLASSES,
+    TRUSTED_TYPES,
+    UNKNOWN,
+    RegimeClassifier,
+    WindowFeatures,
+    classify_window,
+    load_model,
+    make_model,
+    model_hash,
+    save_model,
+    split_targets,
+    target,
+)
+from monitor.model_card import model_card, write_card
+from monitor.training import cells, grouped_folds
+from monitor.window import Window
+from sim.cli import main
+
+#: Two points per regime of the damping sweep at 15 µm wear (what label_run calls them on short records).
+POINTS = damping_sweep([0.05, 0.08, 0.116, 0.137, 0.15, 0.165, 0.18, 0.19])
+
+
+def small_model(seed: int = 0):
+    return make_model(HistGradientBoostingClassifier(max_iter=30, max_leaf_nodes=7, min_samples_leaf=1), seed=seed)
+
+
+@pytest.fixture(scope="module")
+def labelled():
+    return labelled_windows(POINTS, windows_per_point=2)
+
+
+@pytest.fixture(scope="module")
+def held_out(labelled):
+    """(train indices, test indices): the last window of each point held out."""
+    test = np.array([i for i in range(len(labelled)) if i % 2 == 1])
+    return np.setdiff1d(np.arange(len(labelled)), test), test
+
+
+@pytest.fixture(scope="module")
+def fitted(labelled, held_out):
+    train, _ = held_out
+    data = labelled.subset(train)
+    return small_model().fit(data.windows, data.targets)
+
+
+@pytest.fixture(scope="module")
+def model_file(fitted, labelled, tmp_path_factory):
+    path = tmp_path_factory.mktemp("model") / "m.skops"
+    save_model(fitted, path)
+    w = labelled.windows[0]
+    write_card(model_card(fitted, asset=w.asset, fs_hz=w.fs_hz, window_s=w.duration_s, dataset="in-memory",
+                          dataset_hash="", metrics={}, seed=0), path.with_suffix(".card.json"))
+    return path
+
+
+def test_targets_round_trip():
+    regimes, periods = split_targets([target("periodic", 2), target("chaotic"), target("periodic", None)])
+    assert list(regimes) == ["periodic", "chaotic", "periodic"] and list(periods) == [2, 0, 0]
+
+
+def test_labelled_set_has_every_class(labelled):
+    assert set(labelled.regimes) == set(CLASSES)
+
+
+def test_classifies_a_simulated_window(fitted, labelled, held_out):
+    _, test = held_out
+    i = int(test[0])  # the chaotic point at ζ 0.05
+    p = classify_window(fitted, labelled.windows[i])
+    assert labelled.regimes[i] == "chaotic"
+    assert p.status == "classified" and p.label == "chaotic" and p.quality.ok and p.plausibility.ok
+    assert set(p.probabilities) == {*CLASSES, UNKNOWN} and p.probabilities[UNKNOWN] == 0.0
+    assert sum(p.probabilities.values()) == pytest.approx(1.0)
+    assert p.period is None
+
+
+def test_quality_refusal_flows_through(fitted, labelled):
+    w = labelled.windows[0]
+    short = Window(w.current_a[:2000], w.voltage_v[:2000], w.fs_hz, w.asset)
+    p = classify_window(fitted, short)
+    assert (p.label, p.status) == (UNKNOWN, "refused")
+    assert "too_short" in p.quality.codes and "too_short" in [r.code for r in p.reasons]
+    assert p.probabilities[UNKNOWN] == 1.0 and p.period is None
+
+
+def implausible_windows(asset) -> dict[str, Window]:
+    fs, n = 10000.0, 10000
+    t = np.arange(n)[:, None] / fs
+    shifts = np.array([0.0, -2 * np.pi / 3, 2 * np.pi / 3])
+    rng = np.random.default_rng(3)
+    return {
+        "white_noise": Window(20 * rng.standard_normal((n, 3)), None, fs, asset),
+        "dc": Window(np.full((n, 3), 15.0), None, fs, asset),
+        "square_wave": Window(20 * np.sign(np.sin(2 * np.pi * 50 * t + shifts)), None, fs, asset),
+        "wrong_supply_frequency": Window(20 * np.sin(2 * np.pi * 60 * t + shifts), None, fs, asset),
+    }
+
+
+@pytest.mark.parametrize("kind", ["white_noise", "dc", "square_wave", "wrong_supply_frequency"])
+def test_implausible_windows_are_unknown(fitted, asset, kind):
+    p = classify_window(fitted, implausible_windows(asset)[kind])
+    assert p.label == UNKNOWN and p.status in ("refused", "implausible") and p.reasons
+    assert p.probabilities[UNKNOWN] == 1.0
+    assert fitted.predict([implausible_windows(asset)[kind]])[0] == UNKNOWN
+
+
+def test_gated_rows_are_unknown_and_low_confidence_abstains():
+    rng = np.random.default_rng(0)
+    X = rng.standard_normal((40, 3))
+    y = np.where(X[:, 0] > 0, "chaotic", "periodic:1")
+    clf = RegimeClassifier(HistGradientBoostingClassifier(max_iter=5), min_probability=0.5).fit(X, y)
+    rows = np.vstack([np.full(3, np.nan), X[:2]])
+    assert list(clf.predict_proba(rows)[0]) == [0.0, 0.0, 1.0]
+    assert clf.predict(rows)[0] == UNKNOWN and clf.predict(rows)[1] != UNKNOWN
+    assert clf.set_params(min_probability=1.01).predict(rows[1:2])[0] == UNKNOWN
+    assert list(clf.predict_period(rows)[0]) == [0, 1, 1]
+
+
+def test_incommensurate_line_feature(make_window):
+    fe = WindowFeatures()
+    names = list(fe.get_feature_names_out())
+    prominence = names.index("envelope_incommensurate_prominence_db")
+    at_rational = fe.transform([make_window(am={0.5: 1e-3}, snr_db=80.0)])[0, prominence]
+    at_irrational = fe.transform([make_window(am={0.41: 1e-3}, snr_db=80.0)])[0, prominence]
+    assert at_rational < 20 and at_irrational > at_rational + 30
+
+
+def test_same_data_and_seed_give_the_same_model(labelled, held_out, fitted):
+    train, test = held_out
+    data = labelled.subset(train)
+    again = small_model().fit(data.windows, data.targets)
+    windows = [labelled.windows[i] for i in test]
+    assert model_hash(again) == model_hash(fitted)
+    assert np.array_equal(again.predict_proba(windows), fitted.predict_proba(windows))
+    other = small_model().set_params(classifier__min_probability=0.6).fit(data.windows, data.targets)
+    assert model_hash(other) != model_hash(fitted)
+
+
+def test_model_file_round_trip(model_file, fitted, labelled):
+    assert set(sio.get_untrusted_types(file=model_file)) <= set(TRUSTED_TYPES)
+    loaded = load_model(model_file)
+    assert model_hash(loaded) == model_hash(fitted)
+    assert np.array_equal(loaded.predict_proba(labelled.windows[:4]), fitted.predict_proba(labelled.windows[:4]))
+
+
+class Sneaky(TransformerMixin, BaseEstimator):
+    def fit(self, X, y=None):
+        return self
+
+    def transform(self, X):
+        return X
+
+
+def test_untrusted_type_is_refused(fitted, tmp_path):
+    path = tmp_path / "sneaky.skops"
+    sio.dump({"model": fitted, "extra": Sneaky()}, path)
+    with pytest.raises(sio.exceptions.UntrustedTypesFoundException):
+        load_model(path)
+
+
+def test_cells_are_runs_of_consecutive_values():
+    ids = cells({"damping_ratio": np.array([8, 1, 2, 3, 4, 5, 6, 7.0]), "wear_um": np.full(8, 15.0)}, 4)
+    assert list(ids) == [3, 0, 0, 1, 1, 2, 2, 3]
+
+
+def test_grouped_folds_never_split_a_point(labelled):
+    folds = grouped_folds(labelled, n_folds=3, cells_per_axis=4)
+    seen = {}
+    for k, (train, test) in enumerate(folds):
+        assert not set(labelled.points[train]) & set(labelled.points[test])
+        for p in labelled.points[test]:
+            assert seen.setdefault(p, k) == k
+    assert set(seen) == set(labelled.points)
+
+
+def test_classify_cli_run_folder(model_file, sim_runs, tmp_path, capsys):
+    run = sim_runs["chaotic"]
+    folder = tmp_path / "run"
+    folder.mkdir()
+    np.savez(folder / "signals.npz", i_abc_a=run.i_abc_a, v_ll_v=run.v_ll_v, fs_hz=run.fs_hz)
+    assert main(["classify", "--model", str(model_file), str(folder), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["label"] in (*CLASSES, UNKNOWN) and out["quality"]["ok"]
+    assert set(out["probabilities"]) == {*CLASSES, UNKNOWN}
+
+
+def test_classify_cli_npy_with_fs(model_file, labelled, tmp_path, capsys):
+    w = labelled.windows[0]
+    path = tmp_path / "w.npy"
+    np.save(path, np.hstack([w.current_a, w.voltage_v]))
+    assert main(["classify", "--model", str(model_file), str(path), "--fs", "10000"]) == 0
+    text = capsys.readouterr().out
+    assert "label: chaotic" in text and "quality: ok" in text and "period: none" in text
+
+
+@pytest.mark.parametrize("case", ["missing", "wrong_shape", "no_fs", "bad_wav", "bad_suffix", "no_model"])
+def test_classify_cli_bad_input(case, model_file, tmp_path, capsys):
+    path = tmp_path / {"wrong_shape": "w.npy", "no_fs": "w.npy", "bad_wav": "w.wav", "bad_suffix": "w.txt"}.get(
+        case, "missing.npy")
+    if case in ("wrong_shape", "no_fs"):
+        np.save(path, np.zeros((10000, 2 if case == "wrong_shape" else 3)))
+    elif case in ("bad_wav", "bad_suffix"):
+        path.write_bytes(b"not a recording")
+    model = tmp_path / "none.skops" if case == "no_model" else model_file
+    args = ["classify", "--model", str(model), str(path)] + (["--fs", "10000"] if case == "wrong_shape" else [])
+    assert main(args) == 2
+    assert "error" in capsys.readouterr().err
