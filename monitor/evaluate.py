@@ -23,7 +23,7 @@ from sklearn.pipeline import Pipeline
 from monitor.analysis import current_spectrum, noise_floor_db
 from monitor.baselines import VisualRule, peak_levels, zero_one_labels
 from monitor.classifier import CLASSES, UNKNOWN, WindowFeatures, split_targets
-from monitor.training import LabelledWindows, grouped_folds, macro_f1, training_set
+from monitor.training import LabelledWindows, columns, grouped_folds, macro_f1, output_classes, training_set
 
 EVAL_SNR_DB: tuple[float | None, ...] = (None, 70.0, 50.0, 30.0)
 PREDICTED = (*CLASSES, UNKNOWN)
@@ -130,21 +130,20 @@ def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[f
         regime, period = split_targets(s.targets)
         fold = np.array([fold_of[p] for p in s.points])
         usable = ~np.all(np.isnan(X), axis=1)
-        classes = np.asarray(heads[0].classes_)
+        classes = output_classes(train_regime)
         proba = np.zeros((len(s), classes.size))
         pred = np.empty(len(s), dtype=object)
         visual = np.empty(len(s), dtype=object)
         peaks = [peak_levels(w, fe) if u else None for w, u in zip(s.windows, usable, strict=True)]
         for k in range(k_folds):
             rows = np.flatnonzero(fold == k)
-            cols = [int(np.flatnonzero(classes == c)[0]) for c in heads[k].classes_]
-            proba[np.ix_(rows, cols)] = heads[k].predict_proba(X[rows])
+            proba[np.ix_(rows, columns(heads[k].classes_, classes))] = heads[k].predict_proba(X[rows])
             pred[rows] = heads[k].predict(X[rows])
             visual[rows] = rules[k].predict([peaks[i] for i in rows])
         zero_one, samples = zero_one_labels(s.windows, usable, seed)
-        top = proba[:, : len(CLASSES)]
+        top = proba[:, :-1]
         conf = top.max(axis=1)
-        correct = np.array(CLASSES, dtype=object)[np.argmax(top, axis=1)] == regime
+        correct = classes[:-1][np.argmax(top, axis=1)] == regime
         floors = np.array([noise_floor_db(current_spectrum(w), w.fs_hz) for w in s.windows])
         report["snr"][_name(snr)] = {
             "windows": len(s), "usable": int(usable.sum()),

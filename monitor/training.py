@@ -25,7 +25,7 @@ from sklearn.metrics import f1_score
 from sklearn.model_selection import StratifiedGroupKFold
 from sklearn.pipeline import Pipeline
 
-from monitor.classifier import CLASSES, split_targets, target
+from monitor.classifier import CLASSES, UNKNOWN, split_targets, target
 from monitor.window import Asset, Window
 from sim.params import MotorParams, OperatingPoint
 from sim.sensor import SensorModel
@@ -138,20 +138,24 @@ def cross_validate(model: Pipeline, data: LabelledWindows, features: np.ndarray,
     """Fit the classifier part of ``model`` (a clone) on each fold's training rows of precomputed ``features``
     (the feature step is stateless) and predict its test rows."""
     fold = np.full(len(data), -1)
-    proba, predicted, classes = None, np.empty(len(data), dtype=object), None
+    classes = output_classes(data.regimes)
+    proba, predicted = np.zeros((len(data), classes.size)), np.empty(len(data), dtype=object)
     for k, (train, test) in enumerate(folds):
         head = clone(model[1:]).fit(features[train], data.targets[train])
-        if classes is None:
-            classes = head.classes_
-            proba = np.zeros((len(data), classes.size))
-        proba[np.ix_(test, _columns(head.classes_, classes))] = head.predict_proba(features[test])
+        proba[np.ix_(test, columns(head.classes_, classes))] = head.predict_proba(features[test])
         predicted[test] = head.predict(features[test])
         fold[test] = k
     return CrossValidation(fold, classes, proba, predicted)
 
 
-def _columns(have: np.ndarray, want: np.ndarray) -> np.ndarray:
-    """Positions in ``want`` of the classes ``have`` (a fold may miss a class)."""
+def output_classes(regimes: np.ndarray) -> np.ndarray:
+    """The classifier's output columns for a dataset: its regimes, then ``unknown`` (a fold's model may lack a
+    class its training folds did not have)."""
+    return np.array([*(c for c in CLASSES if np.any(regimes == c)), UNKNOWN], dtype=object)
+
+
+def columns(have: np.ndarray, want: np.ndarray) -> np.ndarray:
+    """Positions in ``want`` of the classes ``have``."""
     return np.array([int(np.flatnonzero(want == c)[0]) for c in have])
 
 

@@ -3,12 +3,14 @@ operating points, each labelled by sim.labels.label_run on a short record, cut i
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from dataclasses import asdict
+from pathlib import Path
 
 import numpy as np
 
-from monitor.classifier import target
+from monitor.classifier import split_targets, target
 from monitor.training import OPERATING_FIELDS, LabelledWindows
 from monitor.window import Asset, Window
 from sim.labels import LabelOptions, label_run
@@ -46,3 +48,27 @@ def labelled_windows(points: Sequence[OperatingPoint], *, windows_per_point: int
     operating = {f: np.array([np.nan if o[f] is None else o[f] for o in ops], dtype=float) for f in OPERATING_FIELDS}
     return LabelledWindows(windows, np.array(targets, dtype=object), np.array(ids, dtype=object),
                            np.full(len(windows), np.nan), operating)
+
+
+def write_dataset(path: Path, data: LabelledWindows) -> Path:
+    """``data`` in the dataset format (dataset.json, manifest.parquet, signals.zarr), as sim.dataset writes it."""
+    import pandas as pd
+    import zarr
+
+    regimes, periods = split_targets(data.targets)
+    rows = []
+    for i, (r, n, p, w) in enumerate(zip(regimes, periods, data.points, data.windows, strict=True)):
+        rows.append({"window_id": f"{p}-{i}", "point_id": str(p), "array_index": i, "regime": r,
+                     "period": int(n) if n else None, "lle": np.nan, "k_01": np.nan, "impact_state": None,
+                     "trainable": True, **{f: v[i] for f, v in data.operating.items()}, "snr_db": data.snr_db[i],
+                     "seed": 0, "fs_hz": w.fs_hz, "window_s": w.duration_s})
+    path.mkdir(parents=True, exist_ok=True)
+    manifest = pd.DataFrame(rows)
+    manifest["period"] = manifest["period"].astype("Int64")
+    manifest.to_parquet(path / "manifest.parquet")
+    group = zarr.open_group(path / "signals.zarr", mode="w")
+    group.create_array("current_a", data=np.stack([w.current_a for w in data.windows]).astype(np.float32))
+    group.create_array("voltage_v", data=np.stack([w.voltage_v for w in data.windows]).astype(np.float32))
+    (path / "dataset.json").write_text(json.dumps({"config": {"generator": "tests/monitor/labelled.py"},
+                                                   "asset": asdict(data.windows[0].asset)}))
+    return path

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 import skops.io as sio
-from labelled import damping_sweep, labelled_windows
+from labelled import damping_sweep, labelled_windows, write_dataset
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.ensemble import HistGradientBoostingClassifier
 
@@ -26,7 +26,7 @@ from monitor.classifier import (
     target,
 )
 from monitor.model_card import model_card, write_card
-from monitor.training import cells, grouped_folds
+from monitor.training import cells, grouped_folds, labelled_from_dataset
 from monitor.window import Window
 from sim.cli import main
 
@@ -218,3 +218,28 @@ def test_classify_cli_bad_input(case, model_file, tmp_path, capsys):
     args = ["classify", "--model", str(model), str(path)] + (["--fs", "10000"] if case == "wrong_shape" else [])
     assert main(args) == 2
     assert "error" in capsys.readouterr().err
+
+
+def test_dataset_reader(labelled, tmp_path):
+    back = labelled_from_dataset(write_dataset(tmp_path / "ds", labelled))
+    assert list(back.targets) == list(labelled.targets) and list(back.points) == list(labelled.points)
+    assert np.allclose(back.windows[3].current_a, labelled.windows[3].current_a, rtol=1e-6)
+    assert back.windows[3].asset == labelled.windows[3].asset and len(back.source_hash) == 64
+    assert main(["train", "--dataset", str(tmp_path / "nothing"), "--out", str(tmp_path)]) == 2
+
+
+@pytest.mark.slow
+def test_train_evaluate_classify_commands(labelled, tmp_path, capsys):
+    ds = write_dataset(tmp_path / "ds", labelled)
+    models = tmp_path / "models"
+    assert main(["train", "--dataset", str(ds), "--out", str(models), "--folds", "2"]) == 0
+    card = json.loads((models / "default.card.json").read_text())
+    assert card["classes"] == [*CLASSES, UNKNOWN] and card["sample_rate_hz"] == 10000.0
+    assert len(card["metrics"]["cv"]["macro_f1_per_fold"]) == 2 and "never validated" in card["validity"][0]
+    assert card["model_hash"] == model_hash(load_model(models / "default.skops"))
+    assert main(["evaluate", "--dataset", str(ds), "--model", str(models / "default.skops"), "--bootstrap", "20"]) == 0
+    report = json.loads((models / "evaluation" / "evaluation.json").read_text())
+    assert set(report["snr"]) == {"clean", "70 dB", "50 dB", "30 dB"}
+    assert report["snr"]["30 dB"]["usable"] == 0  # the gate refuses: the floor is above -70 dB
+    assert (models / "evaluation" / "reliability.png").stat().st_size > 0
+    assert "| clean |" in capsys.readouterr().out

@@ -1,0 +1,60 @@
+"""Timing of features + prediction for one 1 s window at 10 kHz (issue 6 target: ≤ 3 ms on one core).
+
+Run: .venv/bin/python bench/bench_classifier.py MODEL.skops  (plain printed figures, no assertions). The window
+is a simulated one (paper preset, damping 0.05, wear 15 µm: chaotic) through the sensor model at 50 dB SNR,
+16-bit ADC; the model any trained one (``epg train``).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as the target says
+
+import numpy as np  # noqa: E402
+
+from monitor.classifier import classify_window, load_model  # noqa: E402
+from monitor.window import Asset, Window  # noqa: E402
+from sim.params import OperatingPoint  # noqa: E402
+from sim.sensor import SensorModel  # noqa: E402
+from sim.simulate import SolverOptions, simulate  # noqa: E402
+
+
+def timings(fn, repeats: int = 200) -> tuple[float, float]:
+    """Median and best wall time (s) over ``repeats`` calls after one warm-up call."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), float(np.min(times))
+
+
+def main(model_path: Path) -> None:
+    model = load_model(model_path)
+    run = simulate("paper", OperatingPoint(damping_ratio=0.05, wear_um=15.0), duration_s=1.2, transient_s=0.5,
+                   options=SolverOptions(sample_rate_hz=20000.0))
+    sensor = SensorModel(current_snr_db=50.0, voltage_snr_db=50.0, adc_bits=16)
+    sw = sensor.windows(run.i_abc_a, run.v_ll_v, run.fs_hz, np.random.default_rng(0))[0]
+    w = Window(sw.current_a, sw.voltage_v, sw.fs_hz, Asset.from_preset(run.model.preset))
+    features = model.named_steps["features"]
+    row = features.transform([w])
+    head = model[1:]
+    cases = {
+        "features (gate, plausibility, 35 features)": lambda: features.transform([w]),
+        "prediction on the feature row": lambda: head.predict_proba(row),
+        "features + prediction (Pipeline.predict_proba)": lambda: model.predict_proba([w]),
+        "classify_window (+ period, reasons)": lambda: classify_window(model, w),
+    }
+    print(f"window: {w.n_samples} samples at {w.fs_hz:g} Hz; model {model_path}")
+    for label, fn in cases.items():
+        med, best = timings(fn)
+        print(f"{label:48s}: median {med * 1e3:.3f} ms, best {best * 1e3:.3f} ms")
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1] if len(sys.argv) > 1 else "models/default.skops"))
