@@ -30,8 +30,10 @@ from monitor.window import Asset, Window
 from sim.params import MotorParams, OperatingPoint
 from sim.sensor import SensorModel
 
-#: The operating-point fields a cell may be cut along (those that vary in a dataset).
-OPERATING_FIELDS = tuple(f.name for f in fields(OperatingPoint))
+#: The numeric operating-point fields a cell may be cut along (those that vary in a dataset); model choices
+#: (strings, switches) are not a place in the operating space.
+OPERATING_FIELDS = tuple(f.name for f in fields(OperatingPoint) if f.default is None
+                         or (isinstance(f.default, int | float) and not isinstance(f.default, bool)))
 
 
 @dataclass(frozen=True)

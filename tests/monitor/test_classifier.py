@@ -29,9 +29,12 @@ from monitor.model_card import model_card, write_card
 from monitor.training import cells, grouped_folds, labelled_from_dataset
 from monitor.window import Window
 from sim.cli import main
+from sim.params import OperatingPoint
 
-#: Two points per regime of the damping sweep at 15 µm wear (what label_run calls them on short records).
-POINTS = damping_sweep([0.05, 0.08, 0.116, 0.137, 0.15, 0.165, 0.18, 0.19])
+#: Two points per regime (what label_run calls them on short records, paper preset): chaos and period-2 in the
+#: damping sweep at 15 µm wear, quasi-periodic at ζ 0.115 (15 and 12 µm), period-1 at high load.
+POINTS = [*damping_sweep([0.05, 0.08]), *damping_sweep([0.115]), *damping_sweep([0.115], wear_um=12.0),
+          *damping_sweep([0.15, 0.19]), OperatingPoint(current_a=42.0), OperatingPoint(current_a=46.0)]
 
 
 def small_model(seed: int = 0):
