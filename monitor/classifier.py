@@ -208,9 +208,12 @@ class RegimeClassifier(ClassifierMixin, BaseEstimator):
         return out
 
     def predict(self, X: np.ndarray) -> np.ndarray:
-        p = self.predict_proba(X)
-        label = self.classes_[np.argmax(p, axis=1)]
-        label[p.max(axis=1) < self.min_probability] = UNKNOWN
+        return self.labels(self.predict_proba(X))
+
+    def labels(self, proba: np.ndarray) -> np.ndarray:
+        """Labels from :meth:`predict_proba`'s output: the top class, ``unknown`` under ``min_probability``."""
+        label = self.classes_[np.argmax(proba, axis=1)]
+        label[proba.max(axis=1) < self.min_probability] = UNKNOWN
         return label
 
     def predict_period(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -238,13 +241,13 @@ def _default_estimator() -> BaseEstimator:
 
 
 def make_model(estimator: BaseEstimator | None = None, *, min_probability: float = 0.5, seed: int = 0) -> Pipeline:
-    """The pipeline, untrained; ``estimator`` the regime classifier (HistGradientBoosting by default), seeded."""
+    """The pipeline, untrained; ``estimator`` the regime classifier (HistGradientBoosting by default), seeded;
+    the period classifier is another of the same kind."""
     est = _default_estimator() if estimator is None else estimator
     if "random_state" in est.get_params():
         est = clone(est).set_params(random_state=seed)
-    period = clone(_default_estimator()).set_params(random_state=seed)
     return Pipeline([("features", WindowFeatures()), ("scaler", StandardScaler()),
-                     ("classifier", RegimeClassifier(est, period, min_probability))])
+                     ("classifier", RegimeClassifier(est, clone(est), min_probability))])
 
 
 @dataclass(frozen=True)
@@ -277,11 +280,12 @@ PERIOD_MIN_PROBABILITY = 0.8
 def classify_window(model: Pipeline, window: Window) -> Prediction:
     """The single serving entry point: ``model`` (from :func:`make_model`, fitted) on one window."""
     analysis = model.named_steps["features"].analyse(window)
-    rest = model[1:]
-    row = analysis.features[None, :]
-    proba = rest.predict_proba(row)[0]
-    label = str(rest.predict(row)[0])
-    classes = [str(c) for c in rest.classes_]
+    clf: RegimeClassifier = model.named_steps["classifier"]
+    row = model[1:-1].transform(analysis.features[None, :])
+    proba = clf.predict_proba(row)
+    label = str(clf.labels(proba)[0])
+    proba = proba[0]
+    classes = [str(c) for c in clf.classes_]
     probabilities = {c: float(p) for c, p in zip(classes, proba, strict=True)}
     reasons: tuple[Reason, ...] = analysis.quality.reasons + analysis.plausibility.reasons
     period = None
@@ -291,14 +295,13 @@ def classify_window(model: Pipeline, window: Window) -> Prediction:
         status = "implausible"
     elif label == UNKNOWN:
         status = "abstained"
-        threshold = model.named_steps["classifier"].min_probability
         reasons = (Reason("low_confidence", f"the most likely class ({classes[int(np.argmax(proba))]}) has "
-                                            f"probability {proba.max():.2f}, under {threshold:g}: the regime "
+                                            f"probability {proba.max():.2f}, under {clf.min_probability:g}: the regime "
                                             "evidence does not stand clear of the noise"),)
     else:
         status = "classified"
         if label == "periodic":
-            period, why = _period(model, analysis.features, rest[:-1].transform(row))
+            period, why = _period(model, analysis.features, row)
             reasons = reasons + why
     return Prediction(label, status, probabilities, period, analysis.quality, analysis.plausibility, reasons)
 
