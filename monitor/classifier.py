@@ -187,13 +187,14 @@ class RegimeClassifier(ClassifierMixin, BaseEstimator):
         unexpected = set(regime[usable]) - set(CLASSES)
         if unexpected:
             raise ValueError(f"targets must be among {CLASSES}, got {sorted(unexpected)}")
-        self.estimator_ = clone(self.estimator or _default_estimator()).fit(X[usable], regime[usable])
+        est = _default_estimator() if self.estimator is None else self.estimator
+        self.estimator_ = clone(est).fit(X[usable], regime[usable])
         self.classes_ = np.array([*self.estimator_.classes_, UNKNOWN], dtype=object)
         periodic = usable & (regime == "periodic") & (period > 0)
         self.periods_ = np.unique(period[periodic])
         self.period_estimator_ = None
         if self.periods_.size > 1:
-            est = self.period_estimator or _default_estimator()
+            est = _default_estimator() if self.period_estimator is None else self.period_estimator
             self.period_estimator_ = clone(est).fit(X[periodic], period[periodic])
         self.n_features_in_ = X.shape[1]
         return self
@@ -236,7 +237,10 @@ def _gated(X: np.ndarray) -> np.ndarray:
 
 
 def _default_estimator() -> BaseEstimator:
-    return HistGradientBoostingClassifier(max_iter=200, learning_rate=0.1, max_leaf_nodes=15,
+    """Gradient-boosted trees, 60 rounds: as accurate under grouped CV as 200 (macro-F1 0.955 against 0.952)
+    and a third of the per-window prediction time (each tree is a call); a random forest scored 0.966 but
+    predicts 5× slower, a logistic regression 0.85."""
+    return HistGradientBoostingClassifier(max_iter=60, learning_rate=0.2, max_leaf_nodes=15,
                                           l2_regularization=1.0, early_stopping=False, random_state=0)
 
 
