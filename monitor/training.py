@@ -6,9 +6,7 @@ alike, and so are runs at neighbouring operating points. So folds never split a 
 knob, and sklearn's StratifiedGroupKFold deals the cells to folds keeping each class in every test fold when
 the cells allow it.
 
-The reader of the dataset format (``DIR/dataset.json``, ``manifest.parquet``, ``signals.zarr``) is
-:func:`open_dataset`; it is the minimal one this module needs until ``sim.dataset`` lands, and reads exactly
-that contract.
+Datasets are read through :func:`sim.dataset.open_dataset` (``epg dataset``'s format).
 """
 
 from __future__ import annotations
@@ -194,31 +192,6 @@ def _snr_names(levels: Sequence[float | None]) -> list[str | float]:
 
 # --- the dataset contract ---------------------------------------------------------------------------------------
 
-@dataclass
-class Dataset:
-    """An opened dataset folder: ``manifest`` (pandas DataFrame, one row per window), ``asset``, the config."""
-
-    path: Path
-    config: dict
-    manifest: object
-    asset: Asset
-    _signals: object
-
-    def window(self, i: int) -> Window:
-        row = self.manifest.iloc[int(i)]
-        k = int(row["array_index"])
-        voltage = self._signals["voltage_v"][k] if "voltage_v" in self._signals else None
-        return Window(np.asarray(self._signals["current_a"][k], dtype=float),
-                      None if voltage is None else np.asarray(voltage, dtype=float), float(row["fs_hz"]), self.asset)
-
-    def windows(self, rows: Sequence[int]) -> list[Window]:
-        return [self.window(i) for i in rows]
-
-    @property
-    def trainable(self) -> np.ndarray:
-        return np.flatnonzero(self.manifest["trainable"].to_numpy(dtype=bool))
-
-
 def asset_from_dict(d: dict) -> Asset:
     return Asset(MotorParams(**d["motor"]), int(d["sun_teeth"]), int(d["planet_teeth"]), int(d["ring_teeth"]),
                  int(d["planets"]))
@@ -228,47 +201,27 @@ def asset_to_dict(asset: Asset) -> dict:
     return asdict(asset)
 
 
-def open_dataset(path: Path) -> Dataset:
-    """Open ``path`` (dataset.json, manifest.parquet, signals.zarr); ValueError naming what is missing."""
-    import pandas as pd
-    import zarr
-
-    path = Path(path)
-    for name in ("dataset.json", "manifest.parquet", "signals.zarr"):
-        if not (path / name).exists():
-            raise ValueError(f"{path} is not a dataset: {name} is missing")
-    config = json.loads((path / "dataset.json").read_text())
-    if "asset" not in config:
-        raise ValueError(f"{path}/dataset.json has no 'asset'")
-    manifest = pd.read_parquet(path / "manifest.parquet")
-    missing = {"window_id", "point_id", "array_index", "regime", "period", "trainable", "snr_db", "fs_hz"}
-    missing -= set(manifest.columns)
-    if missing:
-        raise ValueError(f"{path}/manifest.parquet lacks columns {sorted(missing)}")
-    return Dataset(path, config, manifest, asset_from_dict(config["asset"]), zarr.open_group(path / "signals.zarr",
-                                                                                              mode="r"))
-
-
-def dataset_hash(path: Path) -> str:
-    """SHA-256 over the dataset's config, manifest and signal arrays (their values, not their files' bytes)."""
-    ds = open_dataset(path)
+def dataset_hash(ds) -> str:
+    """SHA-256 over a dataset's description, manifest and signal arrays (their values, not their files' bytes)."""
     digest = hashlib.sha256()
-    digest.update(json.dumps(ds.config, sort_keys=True).encode())
+    digest.update(json.dumps(ds.description, sort_keys=True, default=str).encode())
     digest.update(ds.manifest.to_csv(index=False).encode())
-    for name in sorted(ds._signals.array_keys()):
+    for name in ("current_a", "voltage_v"):
         digest.update(name.encode())
-        digest.update(np.ascontiguousarray(ds._signals[name][...]).tobytes())
+        digest.update(np.ascontiguousarray(getattr(ds, name)[...]).tobytes())
     return digest.hexdigest()
 
 
 def labelled_from_dataset(path: Path) -> LabelledWindows:
-    """The dataset's trainable windows as :class:`LabelledWindows`."""
+    """The trainable windows of a dataset (:func:`sim.dataset.open_dataset`) as :class:`LabelledWindows`."""
+    from sim.dataset import open_dataset
+
     ds = open_dataset(path)
-    rows = ds.trainable
+    rows = np.flatnonzero(ds.trainable)
     m = ds.manifest.iloc[rows]
     periods = m["period"].to_numpy(dtype=float, na_value=np.nan)
     targets = np.array([target(r, None if not np.isfinite(p) else int(p))
                         for r, p in zip(m["regime"], periods, strict=True)], dtype=object)
     operating = {f: m[f].to_numpy(dtype=float, na_value=np.nan) for f in OPERATING_FIELDS if f in m.columns}
     return LabelledWindows(ds.windows(rows), targets, m["point_id"].astype(str).to_numpy(dtype=object),
-                           m["snr_db"].to_numpy(dtype=float, na_value=np.nan), operating, dataset_hash(path))
+                           m["snr_db"].to_numpy(dtype=float, na_value=np.nan), operating, dataset_hash(ds))
