@@ -485,7 +485,7 @@ def _train(args: argparse.Namespace) -> int:
     from monitor.model_card import model_card, write_card
     from monitor.training import train
 
-    data = _dataset(args.dataset)
+    data = _labelled(args.dataset)
     model = make_model(_estimator(args.estimator, args.seed), seed=args.seed)
     t0 = time.perf_counter()
     metrics = train(model, data, n_folds=args.folds, cells_per_axis=args.cells_per_axis, seed=args.seed)
@@ -502,7 +502,7 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _dataset(path: Path):
+def _labelled(path: Path):
     from monitor.training import labelled_from_dataset
 
     try:
@@ -544,7 +544,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     model, card = _load_model(args.model)
     cv = card.get("metrics", {}).get("cv", {})
-    data = _dataset(args.dataset)
+    data = _labelled(args.dataset)
     report = evaluate(model, data, n_folds=args.folds or cv.get("folds", 5),
                       cells_per_axis=args.cells_per_axis or cv.get("cells_per_axis", 4),
                       seed=card.get("seed", 0), n_boot=args.bootstrap)
