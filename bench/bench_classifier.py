@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as the target says
@@ -22,16 +21,8 @@ from sim.params import OperatingPoint  # noqa: E402
 from sim.sensor import SensorModel  # noqa: E402
 from sim.simulate import SolverOptions, simulate  # noqa: E402
 
-
-def timings(fn, repeats: int = 200) -> tuple[float, float]:
-    """Median and best wall time (s) over ``repeats`` calls after one warm-up call."""
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times)), float(np.min(times))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_features import timings  # noqa: E402  (the same timing loop as the feature bench)
 
 
 def main(model_path: Path) -> None:
