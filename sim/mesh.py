@@ -198,29 +198,33 @@ def friction(model, mu, load_n, phase_rad, w1, w2, start, end, pitch, arm2_offse
         return 0.0, 0.0, 0.0
     x = phase_rad / (2.0 * math.pi)
     s = pitch * (x - math.floor(x))
-    ramp = SHARE_RAMP * pitch
-    total = 0.0
-    for j in range(3):
-        rho1 = start + s + j * pitch
-        total += _ramp((rho1 - start) / ramp) * _ramp((end - rho1) / ramp)
+    inv_ramp = 1.0 / (SHARE_RAMP * pitch)
+    # Pair j sits at ρ1 = start + s + j·pitch. Only pair 0 can be inside its entry ramp (s < ramp < pitch);
+    # any pair can be inside the exit ramp. Weights once, then the pairs (this function is the RHS's hot spot).
+    rho0 = start + s
+    weights = (_ramp(s * inv_ramp) * _ramp((end - rho0) * inv_ramp), _ramp((end - rho0 - pitch) * inv_ramp),
+               _ramp((end - rho0 - 2.0 * pitch) * inv_ramp))
+    total = weights[0] + weights[1] + weights[2]
     if total <= 0.0:
         return 0.0, 0.0, 0.0
+    share = load_n / total
+    inv_v_eps = 1.0 / v_eps
     t1 = 0.0
     t2 = 0.0
     power = 0.0
     for j in range(3):
-        rho1 = start + s + j * pitch
-        weight = _ramp((rho1 - start) / ramp) * _ramp((end - rho1) / ramp)
+        weight = weights[j]
         if weight == 0.0:
             continue
-        f_pair = load_n * weight / total
+        f_pair = share * weight
+        rho1 = rho0 + j * pitch
         rho2 = arm2_offset + arm2_sign * rho1
         u1 = w1 * rho1
         u2 = w2 * rho2
         v = u1 - u2
         mu_j = mu if model == FRICTION_CONSTANT else _lubricated_mu(model, f_pair, rho1, rho2, u1, u2,
                                                                     arm2_offset, v_eps, lube)
-        f_t = mu_j * math.tanh(v / v_eps) * f_pair
+        f_t = mu_j * math.tanh(v * inv_v_eps) * f_pair
         t1 -= f_t * rho1
         t2 += f_t * rho2
         power += f_t * v

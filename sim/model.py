@@ -273,7 +273,7 @@ def rhs(t, y, p, dydt):
     _mechanics(y, p, dydt, dydt[:0])  # an empty view: no diagnostics, no allocation
 
 
-@jit
+@jit(inline="always")  # called once per step: a call would copy (and reference-count) the whole System
 def sun_mesh_cycles(y, p):
     """Section coordinate: sun mesh phase Z_s θ_s in cycles; the section is each integer crossing."""
     return p.z_s * y[5] / TWO_PI

@@ -79,12 +79,19 @@ def test_labelled_set_has_every_class(labelled):
     assert set(labelled.regimes) == set(CLASSES)
 
 
-def test_classifies_a_simulated_window(fitted, labelled, held_out):
+def test_classifies_held_out_simulated_windows(fitted, labelled, held_out):
+    """Held-out windows (another start in each labelled run): never a wrong class; a tiny model may abstain on
+    a chaotic window, whose features vary from window to window, but must classify most of them."""
     _, test = held_out
-    i = int(test[0])  # the chaotic point at ζ 0.05
-    p = classify_window(fitted, labelled.windows[i])
-    assert labelled.regimes[i] == "chaotic"
-    assert p.status == "classified" and p.label == "chaotic" and p.quality.ok and p.plausibility.ok
+    preds = {int(i): classify_window(fitted, labelled.windows[i]) for i in test}
+    regimes = split_targets(labelled.targets)[0]
+    wrong = [i for i, p in preds.items() if p.status == "classified" and p.label != regimes[i]]
+    assert not wrong
+    assert sum(p.status == "classified" for p in preds.values()) >= len(test) - 2
+    chaotic = [p for i, p in preds.items() if regimes[i] == "chaotic" and p.status == "classified"]
+    assert chaotic, "no held-out chaotic window classified"
+    p = chaotic[0]
+    assert p.label == "chaotic" and p.quality.ok and p.plausibility.ok
     assert set(p.probabilities) == {*CLASSES, UNKNOWN} and p.probabilities[UNKNOWN] == 0.0
     assert sum(p.probabilities.values()) == pytest.approx(1.0)
     assert p.period is None
