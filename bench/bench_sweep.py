@@ -33,11 +33,13 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("/tmp/epg-bench-sweep"))
     ap.add_argument("--python-span", type=float, default=0.01, help="simulated s for the scipy + Python RHS rate")
     ap.add_argument("--fresh", action="store_true", help="independent points (one labelled point per value)")
+    ap.add_argument("--lyapunov-returns", type=int, default=LabelOptions().lyapunov_returns,
+                    help="returns for the section-map exponent; 0 times the sweep without it")
     args = ap.parse_args()
     shutil.rmtree(args.out, ignore_errors=True)
     values = tuple(float(v) for v in np.linspace(0.0, 50.0, args.points).round(10))
     spec = SweepSpec(kind="bifurcation", preset="paper", axes=(("current", values),),
-                     baseline=asdict(baseline("current")), options=asdict(LabelOptions()), fresh=args.fresh, seed=0)
+                     baseline=asdict(baseline("current")), options=asdict(LabelOptions(lyapunov_returns=args.lyapunov_returns)), fresh=args.fresh, seed=0)
     t0 = time.perf_counter()
     records = run(spec, args.out, workers=args.workers)
     wall = time.perf_counter() - t0
@@ -55,7 +57,7 @@ def main() -> None:
     scipy_sim_cpu = py_rate * simulated
     mode = "fresh points" if args.fresh else "forward + backward continued branches"
     print(f"sweep: current 0-50 A, {args.points} values, {mode}: {len(records)} labelled points, "
-          f"{args.workers} workers, labeller lengths (2000 section points, 2000-return exponent)")
+          f"{args.workers} workers, labeller lengths (2000 section points, {args.lyapunov_returns}-return exponent)")
     print(f"  wall time                         {wall:9.1f} s  ({wall / 60:.2f} min)")
     print(f"  simulation CPU time (all points)  {sim_cpu:9.1f} s  ({simulated:.0f} simulated s)")
     print(f"  Lyapunov-exponent CPU time        {lle_cpu:9.1f} s")
