@@ -38,8 +38,9 @@ def main() -> None:
     args = ap.parse_args()
     shutil.rmtree(args.out, ignore_errors=True)
     values = tuple(float(v) for v in np.linspace(0.0, 50.0, args.points).round(10))
+    options = LabelOptions(lyapunov_returns=args.lyapunov_returns)
     spec = SweepSpec(kind="bifurcation", preset="paper", axes=(("current", values),),
-                     baseline=asdict(baseline("current")), options=asdict(LabelOptions(lyapunov_returns=args.lyapunov_returns)), fresh=args.fresh, seed=0)
+                     baseline=asdict(baseline("current")), options=asdict(options), fresh=args.fresh, seed=0)
     t0 = time.perf_counter()
     records = run(spec, args.out, workers=args.workers)
     wall = time.perf_counter() - t0
