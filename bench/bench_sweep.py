@@ -17,7 +17,7 @@ import shutil
 import subprocess
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +33,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("/tmp/epg-bench-sweep"))
     ap.add_argument("--python-span", type=float, default=0.01, help="simulated s for the scipy + Python RHS rate")
     ap.add_argument("--fresh", action="store_true", help="independent points (one labelled point per value)")
+    ap.add_argument("--friction-model", default="constant", choices=("constant", "xu", "benedict_kelley"))
     ap.add_argument("--lyapunov-returns", type=int, default=LabelOptions().lyapunov_returns,
                     help="returns for the section-map exponent; 0 times the sweep without it")
     args = ap.parse_args()
@@ -40,7 +41,8 @@ def main() -> None:
     values = tuple(float(v) for v in np.linspace(0.0, 50.0, args.points).round(10))
     options = LabelOptions(lyapunov_returns=args.lyapunov_returns)
     spec = SweepSpec(kind="bifurcation", preset="paper", axes=(("current", values),),
-                     baseline=asdict(baseline("current")), options=asdict(options), fresh=args.fresh, seed=0)
+                     baseline=asdict(replace(baseline("current"), friction_model=args.friction_model)),
+                     options=asdict(options), fresh=args.fresh, seed=0)
     t0 = time.perf_counter()
     records = run(spec, args.out, workers=args.workers)
     wall = time.perf_counter() - t0
@@ -57,6 +59,7 @@ def main() -> None:
     py_rate = py["wall_s"] / py["span_s"]  # wall seconds per simulated second
     scipy_sim_cpu = py_rate * simulated
     mode = "fresh points" if args.fresh else "forward + backward continued branches"
+    mode += f", {args.friction_model} friction"
     print(f"sweep: current 0-50 A, {args.points} values, {mode}: {len(records)} labelled points, "
           f"{args.workers} workers, labeller lengths (2000 section points, {args.lyapunov_returns}-return exponent)")
     print(f"  wall time                         {wall:9.1f} s  ({wall / 60:.2f} min)")
