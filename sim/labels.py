@@ -25,7 +25,16 @@ from sim.regimes import (
     impact_state,
     lyapunov_from_log_stretch,
 )
-from sim.simulate import Model, SimulationResult, SolverOptions, build, integrate_gear, simulate, tolerances
+from sim.simulate import (
+    Model,
+    SimulationResult,
+    SolverOptions,
+    build,
+    integrate_gear,
+    simulate,
+    state_scales,
+    tolerances,
+)
 
 
 @dataclass(frozen=True)
@@ -97,10 +106,8 @@ class LabelledRun:
 
 
 def _section_scale(model: Model) -> np.ndarray:
-    """Characteristic scale per state component (the solver's), with the cyclic sun angle left out (0)."""
-    rtol = 1e-6
-    _, atol = tolerances(model, rtol)
-    scale = atol / rtol
+    """The solver's characteristic scale per state component; inf for the cyclic sun angle (left out)."""
+    scale = state_scales(model)
     scale[model.index.theta_sun] = np.inf
     return scale
 

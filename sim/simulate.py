@@ -16,6 +16,7 @@ from sim.model import (
     D_I_SQ,
     D_TORQUE_E,
     STIFFNESS_MODELS,
+    TWO_PI,
     Index,
     System,
     diagnostic_blocks,
@@ -29,8 +30,7 @@ from sim.stiffness import mesh_stiffness
 
 integrate_gear = make_dopri5(rhs, sun_mesh_cycles)
 
-TWO_PI = 2 * math.pi
-TWO_PI_PER_MIN = 2 * math.pi / 60
+TWO_PI_PER_MIN = TWO_PI / 60
 
 #: Planet initial LOA displacements are perturbed by this fraction of b_c (seeded), so the orbit leaves the
 #: symmetric subspace in which identical planets would otherwise stay (MODEL.md 9, pitfall 1).
@@ -272,11 +272,10 @@ class SolverOptions:
                 f"SolverOptions.sample_rate_hz = {self.sample_rate_hz!r} is outside the allowed range [10, 1e7]")
 
 
-def tolerances(model: Model, rtol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per-component (rtol, atol): atol = rtol × a characteristic scale of what matters in each component.
+def state_scales(model: Model) -> np.ndarray:
+    """Characteristic scale of each state component: what an error in it is measured against.
 
-    The sun angle and the speeds get no relative part: the sun angle grows without bound, and a speed's error
-    matters against the mesh's vibration velocity (b_c ω_mesh / r_b, about 1 % of the running speed), not against
+    The speeds' scale is the mesh's vibration velocity (b_c ω_mesh / r_b, about 1 % of the running speed), not
     the running speed itself — an error of rtol × ω would drift the mesh phase by far more than rtol.
     """
     p, ix = model.system, model.index
@@ -289,10 +288,20 @@ def tolerances(model: Model, rtol: float) -> tuple[np.ndarray, np.ndarray]:
     scale[ix.u_sp] = b_c
     scale[ix.u_sr] = b_c
     scale[ix.w_motor:] = b_c * p.z_s * w_ref / p.rb_p
+    return scale
+
+
+def tolerances(model: Model, rtol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per-component (rtol, atol): atol = rtol × :func:`state_scales`.
+
+    The sun angle and the speeds get no relative part: the sun angle grows without bound, and a speed is
+    measured against its vibration scale, not against the running speed.
+    """
+    ix = model.index
     r = np.full(model.y0.size, rtol)
     r[ix.theta_sun] = 0.0
     r[ix.w_motor:] = 0.0
-    return r, rtol * scale
+    return r, rtol * state_scales(model)
 
 
 @dataclass(frozen=True)
