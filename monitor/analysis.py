@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.fft
 
-from monitor.kernels import TINY, band_median_db, channel_stats, park_modulus
+from monitor.kernels import TINY, band_medians_db, channel_stats, park_modulus
 from monitor.window import Window
 from sim import motor as mot
 from sim.spectrum import analytic_envelope, hann_bin, hann_from_rfft, hann_spectrum, strongest_line
@@ -87,14 +87,22 @@ def current_spectrum(window: Window) -> CurrentSpectrum:
                            channel_stats(x))
 
 
+def median_levels_db(power: np.ndarray, df_hz: float, bands_hz: np.ndarray, *, skip_hz: float = 0.0,
+                     skip_width_hz: float = 0.0) -> np.ndarray:
+    """Median level (dB) of a power spectrum (bins on the last axis) in each band (lo, hi) of ``bands_hz``
+    (k, 2), less the bins within ``skip_width_hz`` of ``skip_hz`` (the fundamental's window leakage), averaged
+    over the phases (rows): floors, robust to the few lines in a band; NaN for a band holding no bin. (The
+    median commutes with the logarithm: only one per row.)"""
+    power = np.ascontiguousarray(np.atleast_2d(power), dtype=float)
+    edges = np.rint(np.asarray(bands_hz, dtype=float).reshape(-1, 2) / df_hz).astype(np.int64)
+    return band_medians_db(power, edges[:, 0].copy(), edges[:, 1].copy(), df_hz, skip_hz, skip_width_hz)
+
+
 def median_level_db(power: np.ndarray, df_hz: float, lo_hz: float, hi_hz: float, *, skip_hz: float = 0.0,
                     skip_width_hz: float = 0.0) -> float:
-    """Median level (dB) of a power spectrum (bins on the last axis) from ``lo_hz`` to ``hi_hz``, less the bins
-    within ``skip_width_hz`` of ``skip_hz`` (the fundamental's window leakage), averaged over the phases (rows):
-    a floor, robust to the few lines in the band. (The median commutes with the logarithm: only one per row.)"""
-    power = np.ascontiguousarray(np.atleast_2d(power), dtype=float)
-    lo, hi = max(int(round(lo_hz / df_hz)), 0), min(int(round(hi_hz / df_hz)), power.shape[1] - 1)
-    return band_median_db(power, lo, hi, df_hz, skip_hz, skip_width_hz)
+    """:func:`median_levels_db` of one band."""
+    return float(median_levels_db(power, df_hz, np.array([lo_hz, hi_hz]), skip_hz=skip_hz,
+                                  skip_width_hz=skip_width_hz)[0])
 
 
 def noise_floor_db(spectrum: CurrentSpectrum, fs_hz: float, band: tuple[float, float] = NOISE_BAND) -> float:

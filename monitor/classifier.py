@@ -144,9 +144,12 @@ class RegimeClassifier(ClassifierMixin, BaseEstimator):
         self.period_estimator = period_estimator
         self.min_probability = min_probability
 
-    def fit(self, X: np.ndarray, y: Sequence[str]) -> RegimeClassifier:
+    def fit(self, X: np.ndarray, y: Sequence[str], sample_weight: np.ndarray | None = None) -> RegimeClassifier:
         X = np.asarray(X, dtype=float)
         regime, period = split_targets(y)
+        weight = np.ones(X.shape[0]) if sample_weight is None else np.asarray(sample_weight, dtype=float)
+        if weight.shape != (X.shape[0],) or not np.all(np.isfinite(weight) & (weight >= 0)):
+            raise ValueError(f"sample_weight must be {X.shape[0]} finite weights >= 0, got shape {weight.shape}")
         usable = ~_gated(X)
         if not np.any(usable):
             raise ValueError("no usable window to train on: every window was refused or implausible")
@@ -154,14 +157,14 @@ class RegimeClassifier(ClassifierMixin, BaseEstimator):
         if unexpected:
             raise ValueError(f"targets must be among {CLASSES}, got {sorted(unexpected)}")
         est = _default_estimator() if self.estimator is None else self.estimator
-        self.estimator_ = clone(est).fit(X[usable], regime[usable])
+        self.estimator_ = _fit(clone(est), X[usable], regime[usable], weight[usable])
         self.classes_ = np.array([*self.estimator_.classes_, UNKNOWN], dtype=object)
         periodic = usable & (regime == "periodic") & (period > 0)
         self.periods_ = np.unique(period[periodic])
         self.period_estimator_ = None
         if self.periods_.size > 1:
             est = _default_estimator() if self.period_estimator is None else self.period_estimator
-            self.period_estimator_ = clone(est).fit(X[periodic], period[periodic])
+            self.period_estimator_ = _fit(clone(est), X[periodic], period[periodic], weight[periodic])
         self.n_features_in_ = X.shape[1]
         return self
 
@@ -196,6 +199,14 @@ class RegimeClassifier(ClassifierMixin, BaseEstimator):
         elif self.periods_.size == 1:
             n[usable], prob[usable] = self.periods_[0], 1.0
         return n, prob
+
+
+def _fit(estimator: BaseEstimator, X: np.ndarray, y: np.ndarray, weight: np.ndarray) -> BaseEstimator:
+    """``estimator.fit`` with sample weights; a Pipeline (the scaled logistic regression) routes them to its last
+    step."""
+    if isinstance(estimator, Pipeline):
+        return estimator.fit(X, y, **{f"{estimator.steps[-1][0]}__sample_weight": weight})
+    return estimator.fit(X, y, sample_weight=weight)
 
 
 def _gated(X: np.ndarray) -> np.ndarray:

@@ -15,6 +15,7 @@ def add_commands(sub) -> None:
     """Register the classifier's subcommands on ``sub`` (an argparse subparsers action)."""
     _add_train(sub)
     _add_evaluate(sub)
+    _add_score(sub)
     _add_classify(sub)
 
 
@@ -106,13 +107,18 @@ def _add_evaluate(sub) -> None:
                                    "dB: macro-F1, confusion matrices, ECE and a reliability plot, the detectability "
                                    "table, and the 0-1 test and visual-rule baselines. Prints markdown; writes "
                                    "evaluation.json, evaluation.md, reliability.png.")
-    p.add_argument("--dataset", type=Path, required=True)
-    p.add_argument("--model", type=Path, required=True, help="model file (.skops, its .card.json beside it)")
-    p.add_argument("--out", type=Path, help="output folder (MODEL's folder/evaluation)")
+    _scoring_args(p, "output folder (MODEL's folder/evaluation)")
     p.add_argument("--folds", type=int, help="grouped folds (the card's)")
     p.add_argument("--cells-per-axis", type=int, help="cells per varying knob (the card's)")
-    p.add_argument("--bootstrap", type=int, default=200, help="bootstrap draws over operating points (200)")
     p.set_defaults(func=_evaluate)
+
+
+def _scoring_args(p: argparse.ArgumentParser, out_help: str) -> None:
+    """The arguments ``evaluate`` and ``score`` share: a dataset, a model, an output folder, bootstrap draws."""
+    p.add_argument("--dataset", type=Path, required=True)
+    p.add_argument("--model", type=Path, required=True, help="model file (.skops, its .card.json beside it)")
+    p.add_argument("--out", type=Path, help=out_help)
+    p.add_argument("--bootstrap", type=int, default=200, help="bootstrap draws over operating points (200)")
 
 
 def _evaluate(args: argparse.Namespace) -> int:
@@ -128,6 +134,37 @@ def _evaluate(args: argparse.Namespace) -> int:
     paths = write_report(report, out)
     print(markdown(report))
     print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def _add_score(sub) -> None:
+    p = sub.add_parser("score", help="a trained model's metrics on another dataset (nothing refitted)",
+                       description="The model as trained, on every trainable window of DATASET at SNR clean/70/50/30 "
+                                   "dB: macro-F1, chaotic-vs-regular F1, coverage, accuracy, ECE, confusion. For a "
+                                   "dataset the model never saw (another seed): the check of a configuration chosen "
+                                   "on epg evaluate's cross-validation. Prints markdown; writes score.json.")
+    _scoring_args(p, "output folder (MODEL's folder/score-DATASET's name)")
+    p.set_defaults(func=_score)
+
+
+def _score(args: argparse.Namespace) -> int:
+    import json
+
+    from monitor.evaluate import score, score_markdown
+
+    model, card = _load_model(args.model)
+    data = _labelled(args.dataset)
+    w = data.windows[0]
+    if (w.fs_hz, w.duration_s) != (card["sample_rate_hz"], card["window_s"]):
+        raise ParameterError(f"--dataset {args.dataset}: windows of {w.duration_s:g} s at {w.fs_hz:g} Hz, the model "
+                             f"takes {card['window_s']:g} s at {card['sample_rate_hz']:g} Hz")
+    report = score(model, data, seed=card.get("seed", 0), n_boot=args.bootstrap)
+    out = args.out or args.model.parent / f"score-{args.dataset.resolve().name}"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "score.json").write_text(json.dumps(report, indent=1, default=float) + "\n")
+    (out / "score.md").write_text(score_markdown(report))
+    print(score_markdown(report))
+    print(f"wrote {out / 'score.json'}, {out / 'score.md'}")
     return 0
 
 

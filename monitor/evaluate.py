@@ -2,11 +2,15 @@
 
 The folds are :func:`monitor.training.grouped_folds` over the operating points; a window at any SNR is in the
 test fold of its point. Each fold's model is a clone of the given model's classifier steps (same parameters),
-trained on the other folds' windows at the training SNRs, so nothing here is in-sample. Reported per SNR:
+trained on the other folds' windows at the training SNRs, so nothing here is in-sample; each noisy SNR is
+scored on EVAL_NOISE_DRAWS realisations of the clean windows (the dataset's own first). Reported per SNR:
 macro-F1 and confusion matrices per fold and pooled, coverage (share not ``unknown``) and accuracy on what is
 covered, chaotic-vs-regular F1; the expected calibration error (equal-mass bins, bootstrapped over operating
 points) with a reliability plot; and the detectability table — per class, its distinguishing evidence in the
 clean windows (dB re the fundamental) against the per-bin noise floor at each SNR.
+
+Choosing a configuration by these scores biases them; :func:`score` (``epg score``) checks a fitted model on a
+dataset it never saw.
 """
 
 from __future__ import annotations
@@ -23,10 +27,23 @@ from sklearn.pipeline import Pipeline
 from monitor.analysis import current_spectrum, noise_floor_db
 from monitor.baselines import VisualRule, peak_levels, zero_one_labels
 from monitor.classifier import CLASSES, UNKNOWN, WindowFeatures, split_targets
-from monitor.training import LabelledWindows, columns, grouped_folds, macro_f1, output_classes, training_set
+from monitor.training import (
+    NOISE_DRAWS,
+    TRAIN_SNR_DB,
+    LabelledWindows,
+    columns,
+    fit_head,
+    grouped_folds,
+    macro_f1,
+    output_classes,
+    training_set,
+)
 
 EVAL_SNR_DB: tuple[float | None, ...] = (None, 70.0, 50.0, 30.0)
 PREDICTED = (*CLASSES, UNKNOWN)
+#: Noise realisations of the clean windows at each noisy evaluation SNR: one draw's scores move by a window or
+#: two, as much as the differences that matter at 50 dB.
+EVAL_NOISE_DRAWS = 3
 #: Abstention thresholds of the risk–coverage table: ``unknown`` whenever the top probability is under one.
 ABSTENTION_THRESHOLDS = (0.5, 0.6, 0.7, 0.8, 0.9)
 
@@ -126,13 +143,14 @@ def _evidence(features: np.ndarray, names: list[str], regime: np.ndarray, period
     return out
 
 
-def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[float | None] = (None, 70.0, 50.0),
-             eval_snr_db: Sequence[float | None] = EVAL_SNR_DB, n_folds: int = 5, cells_per_axis: int = 4,
-             seed: int = 0, n_boot: int = 200) -> dict:
+def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[float | None] = TRAIN_SNR_DB,
+             noise_draws: int = NOISE_DRAWS, eval_snr_db: Sequence[float | None] = EVAL_SNR_DB,
+             eval_noise_draws: int = EVAL_NOISE_DRAWS, n_folds: int = 5, cells_per_axis: int = 4, seed: int = 0,
+             n_boot: int = 200) -> dict:
     """Cross-validated metrics of ``model``'s parameters and of both baselines (see the module docstring)."""
     fe: WindowFeatures = model.named_steps["features"]
     names = list(fe.get_feature_names_out())
-    train_set = training_set(data, train_snr_db, seed)
+    train_set = training_set(data, train_snr_db, seed, noise_draws)
     X_train = fe.transform(train_set.windows)
     point_folds = grouped_folds(train_set, n_folds, cells_per_axis, seed)
     fold_of = {p: k for k, (_, test) in enumerate(point_folds) for p in train_set.points[test]}
@@ -145,18 +163,19 @@ def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[f
     heads, rules = [], []
     for k in range(k_folds):
         rows = np.flatnonzero(train_fold != k)
-        heads.append(clone(model[1:]).fit(X_train[rows], train_set.targets[rows]))
+        heads.append(fit_head(clone(model), X_train[rows], train_set.subset(rows)))
         fit_rows = [i for i in rows if usable_train[i]]
         rules.append(VisualRule().fit([train_peaks[i] for i in fit_rows], train_regime[fit_rows]))
 
     report: dict = {"folds": k_folds, "cells_per_axis": cells_per_axis, "train_snr_db": [_name(s) for s in
                                                                                           train_snr_db],
+                    "noise_draws": noise_draws, "eval_noise_draws": eval_noise_draws,
                     "windows_per_snr": len(data.at_snr(None)), "points": int(np.unique(data.points).size),
                     "visual_rule_threshold_db": [r.threshold_db_ for r in rules], "snr": {}}
     reliability = {}
     evidence, clean_floor = None, {}
     for snr in eval_snr_db:
-        s = data.at_snr(snr, seed)
+        s = training_set(data, [snr], seed, eval_noise_draws)
         X = fe.transform(s.windows)
         regime, period = split_targets(s.targets)
         fold = np.array([fold_of[p] for p in s.points])
@@ -206,6 +225,48 @@ def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[f
     return report
 
 
+def score(model: Pipeline, data: LabelledWindows, *, eval_snr_db: Sequence[float | None] = EVAL_SNR_DB,
+          eval_noise_draws: int = EVAL_NOISE_DRAWS, seed: int = 0, n_boot: int = 200) -> dict:
+    """The fitted ``model`` as it is (nothing refitted) on another dataset's windows, per SNR: macro-F1,
+    chaotic-vs-regular F1, coverage, accuracy covered, the confusion matrix and the ECE. An independent check of
+    a configuration chosen by comparing :func:`evaluate`'s cross-validated scores, which that choice biases."""
+    fe: WindowFeatures = model.named_steps["features"]
+    clf = model.named_steps["classifier"]
+    report: dict = {"points": int(np.unique(data.points).size), "windows_per_snr": len(data.at_snr(None)),
+                    "eval_noise_draws": eval_noise_draws, "snr": {}}
+    for snr in eval_snr_db:
+        s = training_set(data, [snr], seed, eval_noise_draws)
+        X = fe.transform(s.windows)
+        regime = s.regimes
+        proba = clf.predict_proba(X)
+        pred = clf.labels(proba)
+        usable = ~np.all(np.isnan(X), axis=1)
+        top = proba[:, :-1]
+        correct = clf.classes_[:-1][np.argmax(top, axis=1)] == regime
+        report["snr"][_name(snr)] = {
+            "windows": len(s), "usable": int(usable.sum()),
+            "classifier": {**_summary(regime, pred), "confusion": confusion_matrix(
+                regime, pred, labels=list(PREDICTED))[: len(CLASSES)].tolist()},
+            "calibration": bootstrap_ece(top.max(axis=1)[usable], correct[usable], s.points[usable], n_boot, seed),
+        }
+    return report
+
+
+def score_markdown(report: dict) -> str:
+    """:func:`score`'s table as markdown."""
+    lines = [f"The fitted model on {report['points']} points ({report['windows_per_snr']} clean windows, each noisy "
+             f"SNR in {report['eval_noise_draws']} noise realisations of them):", "",
+             "| SNR | usable | macro-F1 | coverage | accuracy covered | chaotic-vs-regular F1 | ECE [5–95 %] | "
+             "confusion (rows chaotic, periodic, quasi_periodic; columns + unknown) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name, s in report["snr"].items():
+        c, e = s["classifier"], s["calibration"]
+        lines.append(f"| {name} | {s['usable']}/{s['windows']} | {c['macro_f1']:.3f} | {c['coverage']:.2f} | "
+                     f"{c['accuracy_covered']:.3f} | {c['chaotic_vs_regular_f1']:.3f} | {e['ece']:.3f} "
+                     f"[{e['p05']:.3f}–{e['p95']:.3f}] | {c['confusion']} |")
+    return "\n".join(lines) + "\n"
+
+
 def _detectability(evidence: dict[str, list[float]], snr: dict) -> dict:
     out = {}
     for c in CLASSES:
@@ -247,8 +308,9 @@ def reliability_plot(reliability: dict[str, tuple[np.ndarray, np.ndarray]], path
 def markdown(report: dict) -> str:
     """The report's tables as markdown."""
     lines = [f"Held-out evaluation: {report['folds']} grouped folds over cells of the operating points "
-             f"({report['points']} points, {report['windows_per_snr']} windows per SNR); classifier trained at "
-             f"{', '.join(report['train_snr_db'])}.", "",
+             f"({report['points']} points, {report['windows_per_snr']} clean windows, each noisy SNR in "
+             f"{report['eval_noise_draws']} noise realisations of them); classifier trained at "
+             f"{', '.join(report['train_snr_db'])} ({report['noise_draws']} realisations of each noisy level).", "",
              "| SNR | usable | classifier macro-F1 (fold std) | coverage | accuracy covered | chaotic-vs-regular F1 "
              "| 0–1 test macro-F1 | visual rule macro-F1 | ECE [5–95 %] |",
              "|---|---|---|---|---|---|---|---|---|"]

@@ -16,6 +16,11 @@ on the motor shaft); a period-n response adds r = k/n, chaos a broadband floor (
   envelope's over ``floor_band_hz``; bins within ``exclude_hz`` of the fundamental are left out (window leakage);
 - shape: spectral entropy (normalised to 0–1) and flatness (dB) from ``floor_band_hz[0]`` to
   f_s + 2.25 f_mesh, the same bins left out;
+- octave floors: the same median in each octave band (fc/√2, fc·√2) of ``octave_centres_hz`` (IEC 61260's
+  base-2 octaves from 125 Hz: the 63 Hz band lies mostly in the fundamental's excluded leakage), cut at the
+  noise band — where in frequency a broadband floor stands, which one wide band averages away: a chaotic
+  floor concentrated in one octave stands clear of the noise there while the 20–400 Hz median shows a
+  fraction of it;
 - margins over the sensor's noise floor (the noise band's level, current and envelope alike): each floor's and
   each line's (the stronger side) level minus it. A floor's median over hundreds of bins is known to ~0.3 dB, so
   a broadband excess a few dB *under* the per-bin noise still shows as a margin of ~1 dB; and a margin does
@@ -47,12 +52,14 @@ from monitor.analysis import (
     demodulated_power_rel,
     estimate_speed,
     median_level_db,
+    median_levels_db,
     noise_floor_db,
 )
 from monitor.kernels import entropy_flatness, incommensurate_line, line_levels_db, peak_powers
 from monitor.window import Window
 
 DEFAULT_LINE_RATIOS = (0.25, 1 / 3, 0.5, 2 / 3, 1.0, 2.0)
+DEFAULT_OCTAVE_CENTRES_HZ = (125.0, 250.0, 500.0, 1000.0)
 #: Lines and bands stay below this fraction of Nyquist (the anti-alias filter's flat passband, sim.sensor).
 USABLE_NYQUIST_FRACTION = 0.8
 
@@ -72,13 +79,15 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
     half-width searched for a line's peak (at least 2 bins: the speed estimate's uncertainty); ``exclude_hz``
     around the fundamental; ``floor_band_hz`` (lo, hi); ``mesh_band_orders`` half-width of the band around
     f_s + f_mesh in orders of f_mesh; ``noise_band`` (lo, hi) as fractions of Nyquist; ``max_harmonic`` for THD;
-    ``max_denominator`` the largest n of the f_mesh/n lines the incommensurate line must stay clear of.
+    ``max_denominator`` the largest n of the f_mesh/n lines the incommensurate line must stay clear of;
+    ``octave_centres_hz`` the centres of the octave bands whose floors' margins are features.
     """
 
     def __init__(self, line_ratios: Sequence[float] = DEFAULT_LINE_RATIOS, search_hz: float = 2.0,
                  exclude_hz: float = 25.0, floor_band_hz: tuple[float, float] = (20.0, 400.0),
                  mesh_band_orders: float = 0.25, noise_band: tuple[float, float] = NOISE_BAND,
-                 max_harmonic: int = 15, max_denominator: int = 4):
+                 max_harmonic: int = 15, max_denominator: int = 4,
+                 octave_centres_hz: Sequence[float] = DEFAULT_OCTAVE_CENTRES_HZ):
         self.line_ratios = line_ratios
         self.search_hz = search_hz
         self.exclude_hz = exclude_hz
@@ -87,6 +96,7 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
         self.noise_band = noise_band
         self.max_harmonic = max_harmonic
         self.max_denominator = max_denominator
+        self.octave_centres_hz = octave_centres_hz
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
@@ -111,7 +121,7 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
         return out
 
     def get_feature_names_out(self, input_features: object = None) -> np.ndarray:
-        return _names(tuple(self.line_ratios))
+        return _names(tuple(self.line_ratios), tuple(self.octave_centres_hz))
 
     def window_features(self, window: Window, spectrum: CurrentSpectrum | None = None,
                         speed: SpeedEstimate | None = None) -> np.ndarray:
@@ -132,15 +142,15 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
         mesh_band = f0 + fm * (1 + np.array([-1, 1]) * self.mesh_band_orders)
         noise = noise_floor_db(spec, window.fs_hz, tuple(self.noise_band))
         env_noise = median_level_db(env_power, df, *(np.asarray(self.noise_band) * window.fs_hz / 2))
-        floors = [median_level_db(spec.power_rel, df, lo, hi, **skip),
-                  median_level_db(spec.power_rel, df, *mesh_band, **skip), noise,
-                  median_level_db(env_power, df, lo, hi), env_noise]
+        octaves = _octave_bands(self.octave_centres_hz, min(f_top, self.noise_band[0] * window.fs_hz / 2))
+        current_floors = median_levels_db(spec.power_rel, df, np.vstack([[lo, hi], mesh_band, octaves]), **skip)
+        floors = [*current_floors[:2], noise, median_level_db(env_power, df, lo, hi), env_noise]
         entropy, flatness = entropy_flatness(spec.power_rel, int(spec.bin_of(lo)),
                                              int(spec.bin_of(min(f0 + 2.25 * fm, f_top))), df, f0, self.exclude_hz)
         supply = [f0, f0 - window.asset.motor.supply_frequency_hz, float(np.sqrt(np.mean(spec.fundamental_a**2) / 2)),
                   spec.fundamental_share, *_harmonics(spec, f_top, self.max_harmonic)]
         margins = [floors[0] - noise, floors[1] - noise, floors[3] - env_noise,
-                   *(np.maximum(lines[: r.size], lines[r.size:]) - noise)]
+                   *(np.maximum(lines[: r.size], lines[r.size:]) - noise), *(current_floors[2:] - noise)]
         incommensurate = _incommensurate_line(env_power[0], df, fm, f0, lo, half * df, min(2.25 * fm, f_top),
                                               self.max_denominator)
         return np.concatenate([supply, [speed.slip, speed.speed_rpm, fm], lines, env_lines, floors,
@@ -165,14 +175,19 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
             raise ValueError(f"max_harmonic must be an integer >= 2, got {self.max_harmonic!r}")
         if not (isinstance(self.max_denominator, int) and self.max_denominator >= 1):
             raise ValueError(f"max_denominator must be an integer >= 1, got {self.max_denominator!r}")
+        centres = np.asarray(self.octave_centres_hz, dtype=float)
+        if centres.ndim != 1 or not np.all(np.isfinite(centres) & (centres > 0)):
+            raise ValueError(f"octave_centres_hz must be a sequence of positive numbers, got "
+                             f"{self.octave_centres_hz!r}")
 
 
 @lru_cache(maxsize=32)
-def _names(line_ratios: tuple[float, ...]) -> np.ndarray:
+def _names(line_ratios: tuple[float, ...], octave_centres_hz: tuple[float, ...]) -> np.ndarray:
     r = [_ratio_name(x) for x in line_ratios]
     lines = [f"line_fs-{x}fm_db" for x in r] + [f"line_fs+{x}fm_db" for x in r]
     names = np.array([*SUPPLY_FEATURES, *SPEED_FEATURES, *lines, *(f"envelope_{x}fm_db" for x in r),
                       *FLOOR_FEATURES, *SHAPE_FEATURES, *FLOOR_MARGIN_FEATURES, *(f"line_{x}fm_margin_db" for x in r),
+                      *(f"octave_{c:g}hz_margin_db" for c in octave_centres_hz),
                       *INCOMMENSURATE_FEATURES], dtype=object)
     names.flags.writeable = False
     return names
@@ -193,6 +208,13 @@ def _incommensurate_line(env_power: np.ndarray, df_hz: float, fm_hz: float, f0_h
         return -300.0, 0.0
     bases = np.array([fm_hz / n for n in range(1, max_denominator + 1)] + [f0_hz])
     return incommensurate_line(np.ascontiguousarray(env_power), lo, hi, df_hz, bases, half_hz + 4 * df_hz)
+
+
+def _octave_bands(centres_hz: Sequence[float], top_hz: float) -> np.ndarray:
+    """Octave bands (fc/√2, fc·√2) as (k, 2) in Hz, cut at ``top_hz``; a band starting above it is left empty
+    (its floor NaN: a sample rate too low for it)."""
+    centres = np.asarray(centres_hz, dtype=float)
+    return np.column_stack([centres / math.sqrt(2), np.minimum(centres * math.sqrt(2), top_hz)])
 
 
 def _line_db(power_rel: np.ndarray, bins: np.ndarray, half: int) -> np.ndarray:

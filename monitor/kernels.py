@@ -44,22 +44,28 @@ def _peak_bin(row: np.ndarray, centre: int, half: int) -> int:
 
 
 @_kernel
-def band_median_db(power: np.ndarray, lo: int, hi: int, df_hz: float, skip_hz: float, skip_width_hz: float) -> float:
-    """Mean over rows of 10 log10 of the median of bins lo … hi, less those within ``skip_width_hz`` of
-    ``skip_hz``; NaN when no bin is left."""
-    buf = np.empty(max(hi - lo + 1, 0))
-    total = 0.0
-    for r in range(power.shape[0]):
-        m = 0
-        for k in range(lo, hi + 1):
-            if _skipped(k, df_hz, skip_hz, skip_width_hz):
-                continue
-            buf[m] = power[r, k]
-            m += 1
-        if m == 0:
-            return math.nan
-        total += 10.0 * math.log10(max(np.median(buf[:m]), TINY))
-    return total / power.shape[0]
+def band_medians_db(power: np.ndarray, lo: np.ndarray, hi: np.ndarray, df_hz: float, skip_hz: float,
+                    skip_width_hz: float) -> np.ndarray:
+    """Per band j, the mean over rows of 10 log10 of the median of bins lo[j] … hi[j], less those within
+    ``skip_width_hz`` of ``skip_hz``; NaN for a band with no bin left. (Several bands in one call: a window's
+    floors are read together.)"""
+    out = np.empty(lo.size)
+    buf = np.empty(max(power.shape[1], 1))
+    for j in range(lo.size):
+        total = 0.0
+        for r in range(power.shape[0]):
+            m = 0
+            for k in range(max(lo[j], 0), min(hi[j], power.shape[1] - 1) + 1):
+                if _skipped(k, df_hz, skip_hz, skip_width_hz):
+                    continue
+                buf[m] = power[r, k]
+                m += 1
+            if m == 0:
+                total = math.nan
+                break
+            total += 10.0 * math.log10(max(np.median(buf[:m]), TINY))
+        out[j] = total / power.shape[0]
+    return out
 
 
 @_kernel

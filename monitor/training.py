@@ -30,6 +30,11 @@ from sim.sensor import SensorModel
 
 #: The numeric operating-point fields a cell may be cut along (those that vary in a dataset); model choices
 #: (strings, switches) are not a place in the operating space.
+#: Training SNRs (None: clean) and noise realisations per noisy level (under ≈ 35 dB the quality gate refuses a
+#: window: too noisy). Each level weighs the same in the fit (:func:`level_weights`), however many draws it has.
+TRAIN_SNR_DB: tuple[float | None, ...] = (None, 70.0, 50.0)
+NOISE_DRAWS = 3
+
 OPERATING_FIELDS = tuple(f.name for f in fields(OperatingPoint) if f.default is None
                          or (isinstance(f.default, int | float) and not isinstance(f.default, bool)))
 
@@ -59,16 +64,18 @@ class LabelledWindows:
                                self.snr_db[index], {k: v[index] for k, v in self.operating.items()},
                                self.source_hash)
 
-    def at_snr(self, snr_db: float | None, seed: int = 0) -> LabelledWindows:
+    def at_snr(self, snr_db: float | None, seed: int = 0, draw: int = 0) -> LabelledWindows:
         """The windows at ``snr_db`` (None: clean): the dataset's own where it has any, else its clean windows
-        with the sensor model's white noise at that SNR on current and voltage (seeded per window)."""
+        with the sensor model's white noise at that SNR on current and voltage (seeded per window). ``draw`` ≥ 1:
+        another noise realisation of the clean windows (seeded by the draw too), never the dataset's own."""
         if snr_db is None:
             return self.subset(np.flatnonzero(np.isnan(self.snr_db)))
         own = np.flatnonzero(np.isclose(self.snr_db, snr_db))
-        if own.size:
+        if own.size and draw == 0:
             return self.subset(own)
         clean = self.subset(np.flatnonzero(np.isnan(self.snr_db)))
-        noisy = [with_noise(w, snr_db, seed=(seed, i, int(round(snr_db * 1000))))
+        extra = (draw,) if draw else ()
+        noisy = [with_noise(w, snr_db, seed=(seed, i, int(round(snr_db * 1000)), *extra))
                  for i, w in enumerate(clean.windows)]
         return LabelledWindows(noisy, clean.targets, clean.points, np.full(len(clean), float(snr_db)),
                                clean.operating, clean.source_hash)
@@ -124,13 +131,34 @@ class CrossValidation:
     predicted: np.ndarray
 
 
-def training_set(data: LabelledWindows, snr_levels: Sequence[float | None], seed: int = 0) -> LabelledWindows:
-    """The trainable windows at each SNR level, concatenated (the model learns what noise does to features)."""
-    parts = [data.at_snr(s, seed) for s in snr_levels]
+def training_set(data: LabelledWindows, snr_levels: Sequence[float | None], seed: int = 0,
+                 noise_draws: int = 1) -> LabelledWindows:
+    """The trainable windows at each SNR level, ``noise_draws`` realisations of each noisy one (the clean ones
+    once), concatenated: the model learns what noise does to features, and near the noise floor — where one
+    realisation of a window's floor scatters by a few tenths of a dB, as much as the evidence it carries — from
+    more than one draw."""
+    if noise_draws < 1:
+        raise ValueError(f"noise_draws must be >= 1, got {noise_draws}")
+    parts = [data.at_snr(s, seed, d) for s in snr_levels for d in range(1 if s is None else noise_draws)]
     return LabelledWindows([w for p in parts for w in p.windows], np.concatenate([p.targets for p in parts]),
                            np.concatenate([p.points for p in parts]), np.concatenate([p.snr_db for p in parts]),
                            {k: np.concatenate([p.operating[k] for p in parts]) for k in data.operating},
                            data.source_hash)
+
+
+def level_weights(snr_db: np.ndarray) -> np.ndarray:
+    """Sample weights giving each SNR level (NaN: clean) the same total weight, the mean level's row count: more
+    noise draws of a level add realisations of its windows, not weight against the others (unweighted, three
+    draws at 50 dB cost a point of macro-F1 on the clean windows)."""
+    level = np.where(np.isnan(snr_db), -np.inf, snr_db)
+    values, index, counts = np.unique(level, return_inverse=True, return_counts=True)
+    return (len(level) / values.size) / counts[index]
+
+
+def fit_head(model: Pipeline, X: np.ndarray, data: LabelledWindows) -> Pipeline:
+    """Fit ``model``'s classifier steps (``model[1:]``, in place) on feature rows ``X`` of ``data``, weighted by
+    :func:`level_weights`."""
+    return model[1:].fit(X, data.targets, classifier__sample_weight=level_weights(data.snr_db))
 
 
 def cross_validate(model: Pipeline, data: LabelledWindows, features: np.ndarray,
@@ -141,7 +169,7 @@ def cross_validate(model: Pipeline, data: LabelledWindows, features: np.ndarray,
     classes = output_classes(data.regimes)
     proba, predicted = np.zeros((len(data), classes.size)), np.empty(len(data), dtype=object)
     for k, (train, test) in enumerate(folds):
-        head = clone(model[1:]).fit(features[train], data.targets[train])
+        head = fit_head(clone(model), features[train], data.subset(train))
         proba[np.ix_(test, columns(head.classes_, classes))] = head.predict_proba(features[test])
         predicted[test] = head.predict(features[test])
         fold[test] = k
@@ -165,19 +193,21 @@ def macro_f1(true: np.ndarray, predicted: np.ndarray) -> float:
     return float(f1_score(true, predicted, labels=labels, average="macro", zero_division=0))
 
 
-def train(model: Pipeline, data: LabelledWindows, *, snr_levels: Sequence[float | None] = (None, 70.0, 50.0),
-          n_folds: int = 5, cells_per_axis: int = 4, seed: int = 0) -> dict:
-    """Grouped CV of ``model`` on ``data`` at ``snr_levels``, then the fit on all of it (``model`` is fitted in
-    place). Returns the metrics (macro-F1 per fold, mean and spread) and the fold layout."""
-    full = training_set(data, snr_levels, seed)
+def train(model: Pipeline, data: LabelledWindows, *, snr_levels: Sequence[float | None] = TRAIN_SNR_DB,
+          noise_draws: int = NOISE_DRAWS, n_folds: int = 5, cells_per_axis: int = 4, seed: int = 0) -> dict:
+    """Grouped CV of ``model`` on ``data`` at ``snr_levels`` (``noise_draws`` realisations of each noisy level),
+    then the fit on all of it (``model`` is fitted in place). Returns the metrics (macro-F1 per fold, mean and
+    spread) and the fold layout."""
+    full = training_set(data, snr_levels, seed, noise_draws)
     features = model.named_steps["features"].fit(full.windows).transform(full.windows)
     folds = grouped_folds(full, n_folds, cells_per_axis, seed)
     cv = cross_validate(model, full, features, folds)
     regimes = full.regimes
     per_fold = [macro_f1(regimes[test], cv.predicted[test]) for _, test in folds]
-    model[1:].fit(features, full.targets)  # the same step objects: fits ``model`` (its feature step is stateless)
+    fit_head(model, features, full)  # the same step objects: fits ``model`` (its feature step is stateless)
     return {
         "cv": {"folds": len(folds), "cells_per_axis": cells_per_axis, "snr_levels_db": _snr_names(snr_levels),
+               "noise_draws": noise_draws,
                "macro_f1_per_fold": per_fold, "macro_f1_mean": float(np.mean(per_fold)),
                "macro_f1_std": float(np.std(per_fold)),
                "test_classes_per_fold": [sorted(set(regimes[test])) for _, test in folds]},

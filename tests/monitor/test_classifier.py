@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -27,7 +28,7 @@ from monitor.classifier import (
     target,
 )
 from monitor.model_card import model_card, write_card
-from monitor.training import cells, grouped_folds, labelled_from_dataset
+from monitor.training import cells, grouped_folds, labelled_from_dataset, level_weights, macro_f1, training_set
 from monitor.window import Window
 from sim.cli import main
 from sim.params import OperatingPoint
@@ -241,6 +242,17 @@ def test_classify_cli_bad_input(case, model_file, tmp_path, capsys):
     assert "error" in capsys.readouterr().err
 
 
+def test_score_refuses_a_dataset_of_another_window(model_file, labelled, tmp_path, capsys):
+    ds = write_dataset(tmp_path / "ds", labelled)
+    model = tmp_path / "m.skops"
+    shutil.copy(model_file, model)
+    card = json.loads(model_file.with_suffix(".card.json").read_text())
+    model.with_suffix(".card.json").write_text(json.dumps({**card, "sample_rate_hz": 20000.0}))
+    assert main(["score", "--dataset", str(ds), "--model", str(model)]) == 2
+    assert "the model takes 1 s at 20000 Hz" in capsys.readouterr().err
+    assert main(["score", "--dataset", str(tmp_path / "nothing"), "--model", str(model_file)]) == 2
+
+
 def test_dataset_reader(labelled, tmp_path):
     back = labelled_from_dataset(write_dataset(tmp_path / "ds", labelled))
     assert list(back.targets) == list(labelled.targets) and list(back.points) == list(labelled.points)
@@ -271,3 +283,43 @@ def test_train_evaluate_classify_commands(labelled, tmp_path, capsys):
     assert all(e["true"] != e["predicted"] and "chaotic" in (e["true"], e["predicted"]) for e in errors)
     assert (models / "evaluation" / "reliability.png").stat().st_size > 0
     assert "| clean |" in capsys.readouterr().out
+    # score: the fitted model as it is, here on its own training windows (in-sample, so nothing is refitted)
+    assert main(["score", "--dataset", str(ds), "--model", str(models / "default.skops"), "--bootstrap", "20"]) == 0
+    scored = json.loads((models / "score-ds" / "score.json").read_text())["snr"]
+    n = len(labelled.at_snr(None))
+    assert scored["clean"]["windows"] == n and scored["50 dB"]["windows"] == 3 * n and scored["30 dB"]["usable"] == 0
+    clean_pred = load_model(models / "default.skops").predict(labelled.at_snr(None).windows)
+    assert scored["clean"]["classifier"]["macro_f1"] == pytest.approx(macro_f1(labelled.at_snr(None).regimes,
+                                                                               clean_pred))
+    assert sum(map(sum, scored["clean"]["classifier"]["confusion"])) == n
+
+
+def test_training_set_draws_each_noisy_level_anew(labelled):
+    """Clean windows once; each noisy level ``noise_draws`` times, each draw its own realisation (the first the
+    same as ``at_snr``'s), reproducible from the seed; a draw count under 1 is refused."""
+    full = training_set(labelled, (None, 60.0), seed=5, noise_draws=2)
+    n = len(labelled.at_snr(None))
+    assert len(full) == 3 * n and np.isnan(full.snr_db[:n]).all() and np.all(full.snr_db[n:] == 60.0)
+    first, second = full.windows[n], full.windows[2 * n]
+    np.testing.assert_array_equal(first.phases, labelled.at_snr(60.0, 5).windows[0].phases)
+    assert not np.array_equal(first.phases, second.phases)
+    np.testing.assert_array_equal(second.phases, labelled.at_snr(60.0, 5, draw=1).windows[0].phases)
+    assert list(full.points[n:2 * n]) == list(full.points[2 * n:])
+    with pytest.raises(ValueError, match="noise_draws"):
+        training_set(labelled, (50.0,), noise_draws=0)
+
+
+def test_each_snr_level_weighs_the_same():
+    snr = np.array([np.nan] * 4 + [70.0] * 12 + [50.0] * 8)
+    w = level_weights(snr)
+    totals = [w[np.isnan(snr)].sum(), w[snr == 70.0].sum(), w[snr == 50.0].sum()]
+    np.testing.assert_allclose(totals, 8.0)  # 24 rows over 3 levels
+    assert w.sum() == pytest.approx(snr.size)
+
+
+def test_bad_sample_weight_is_refused():
+    X = np.random.default_rng(0).normal(size=(6, 3))
+    y = ["chaotic", "periodic:1", "quasi_periodic"] * 2
+    for bad in (np.ones(5), np.array([1, 1, 1, 1, 1, -1.0]), np.array([1, 1, 1, 1, 1, np.nan])):
+        with pytest.raises(ValueError, match="sample_weight"):
+            RegimeClassifier().fit(X, y, sample_weight=bad)

@@ -164,3 +164,29 @@ def test_simulated_windows_show_the_lines_of_their_regime(sim_windows):
     assert -82 < chaos["floor_band_db"] < -64
     assert chaos["floor_band_db"] > p2["floor_band_db"] + 30
     assert chaos["spectral_entropy"] > p2["spectral_entropy"]
+
+
+def test_octave_margins_place_a_broadband_floor_in_its_octave(make_window):
+    """Noise over 86–179 Hz (the 125 Hz octave, 88–177 Hz, and a bin or two beyond), 10 dB over the white noise per bin:
+    its octave's margin reads 10 log10 11 ≈ 10.4 dB, the other octaves' ≈ 0, and the 20–400 Hz median far less.
+    Tolerances: a median over 89 bins × 3 phases of χ²₂ powers scatters by ≈ 0.4 dB (1.44/√267), and by less in
+    the wider octaves."""
+    window = make_window(am=AM, snr_db=50.0, seed=3)
+    n = window.n_samples
+    rng = np.random.default_rng(4)
+    spectrum = np.fft.rfft(rng.standard_normal((n, 3)), axis=0)
+    f = np.fft.rfftfreq(n, 1 / window.fs_hz)
+    spectrum[(f < 86) | (f > 179)] = 0
+    band = np.fft.irfft(spectrum, n, axis=0)
+    white = np.std(window.phases - make_window(am=AM).phases, axis=0)  # the white noise's σ per phase
+    band *= white * math.sqrt(10 * 93 / (window.fs_hz / 2)) / np.std(band, axis=0)  # 10× its power per Hz
+    x = features(type(window)(window.phases + band, window.voltage_v, window.fs_hz, window.asset))
+    assert x["octave_125hz_margin_db"] == pytest.approx(10 * math.log10(11), abs=1.5)
+    for fc in (250, 500, 1000):
+        assert abs(x[f"octave_{fc}hz_margin_db"]) < 1.0
+    assert x["floor_band_margin_db"] < 4.0
+
+
+def test_an_octave_above_the_usable_band_is_nan(make_window):
+    x = features(make_window(am=AM, snr_db=50.0, fs_hz=2000.0))  # noise band from 500 Hz: no 1000 Hz octave
+    assert math.isnan(x["octave_1000hz_margin_db"]) and math.isfinite(x["octave_500hz_margin_db"])

@@ -1,6 +1,5 @@
 """The compiled kernels of the window analysis against plain numpy statements of the same quantities."""
 
-import math
 
 import numpy as np
 import pytest
@@ -19,12 +18,17 @@ def skip_mask(lo, hi, skip_hz, width):
 
 
 @pytest.mark.parametrize("skip", [(0.0, 0.0), (100.0, 12.5)])
-def test_band_median(skip):
-    lo, hi = 20, 800
-    values = POWER[:, lo: hi + 1][:, skip_mask(lo, hi, *skip)]
-    median = np.mean(10 * np.log10(np.median(values, axis=1)))
-    assert kernels.band_median_db(POWER, lo, hi, DF, *skip) == pytest.approx(median, abs=1e-12)
-    assert math.isnan(kernels.band_median_db(POWER, 10, 12, DF, 5.5, 10.0))  # every bin skipped
+def test_band_medians(skip):
+    bands = np.array([[20, 800], [0, 40], [990, 1100]])  # the last one runs past the bins: clipped to them
+    want = []
+    for lo, hi in bands:
+        hi = min(hi, POWER.shape[1] - 1)
+        values = POWER[:, lo: hi + 1][:, skip_mask(lo, hi, *skip)]
+        want.append(np.mean(10 * np.log10(np.median(values, axis=1))))
+    got = kernels.band_medians_db(POWER, bands[:, 0].copy(), bands[:, 1].copy(), DF, *skip)
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    empty = kernels.band_medians_db(POWER, np.array([10, 30]), np.array([12, 20]), DF, 5.5, 10.0)
+    assert np.all(np.isnan(empty))  # every bin skipped; hi below lo
 
 
 def test_line_levels_read_each_rows_peak_with_grandke():
