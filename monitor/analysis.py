@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import scipy.fft
@@ -18,7 +19,7 @@ import scipy.fft
 from monitor.kernels import TINY, band_median_db, channel_stats, park_modulus
 from monitor.window import Window
 from sim import motor as mot
-from sim.spectrum import analytic_envelope, hann_bin, hann_from_rfft, hann_spectrum, strongest_line
+from sim.spectrum import analytic_envelope, hann_bin, hann_power_from_rfft, strongest_line
 
 #: The fundamental is looked for from 0.5 to 1.5 times the asset's nominal supply frequency.
 SUPPLY_SEARCH = (0.5, 1.5)
@@ -61,14 +62,16 @@ class CurrentSpectrum:
     def df_hz(self) -> float:
         return float(self.f_hz[1] - self.f_hz[0])
 
-    @property
+    @cached_property
     def fundamental_share(self) -> float:
-        """The fundamental's share of the AC power (1 for a pure sinusoid, 8/π² for a square wave, ≈ 0 for noise)."""
+        """The fundamental's share of the AC power (1 for a pure sinusoid, 8/π² for a square wave, ≈ 0 for noise);
+        cached, as the gate and the features both read it."""
         ac = float(np.sum(self.ac_power_a2))
         return float(np.sum(self.fundamental_a**2) / 2 / ac) if ac > 0 else 0.0
 
     def bin_of(self, f_hz: np.ndarray | float) -> np.ndarray:
-        return np.clip(np.rint(np.asarray(f_hz) / self.df_hz).astype(int), 0, self.f_hz.size - 1)
+        k = np.rint(np.asarray(f_hz) / self.df_hz).astype(int)
+        return np.minimum(np.maximum(k, 0), self.f_hz.size - 1)  # np.clip costs 3 times as much on a few bins
 
 
 def current_spectrum(window: Window) -> CurrentSpectrum:
@@ -77,13 +80,12 @@ def current_spectrum(window: Window) -> CurrentSpectrum:
     x = np.ascontiguousarray(window.phases.T)
     n = x.shape[1]
     raw = scipy.fft.rfft(x)
-    spec = hann_from_rfft(raw, n)
-    mag2 = spec.real**2 + spec.imag**2
+    spec, power_rel = hann_power_from_rfft(raw, n)
     df = window.fs_hz / n
-    f_lo, f_hi = np.asarray(SUPPLY_SEARCH) * window.asset.motor.supply_frequency_hz
-    k, f0, amplitude = strongest_line(mag2, df, f_lo, f_hi)
-    power_rel = mag2 / np.maximum(amplitude**2, TINY)[:, None]
-    return CurrentSpectrum(np.arange(mag2.shape[1]) * df, x, raw, spec, power_rel, f0, k, amplitude,
+    f_nominal = window.asset.motor.supply_frequency_hz
+    k, f0, amplitude = strongest_line(power_rel, df, SUPPLY_SEARCH[0] * f_nominal, SUPPLY_SEARCH[1] * f_nominal)
+    power_rel /= np.maximum(amplitude**2, TINY)[:, None]  # |X|² → re the fundamental, in place
+    return CurrentSpectrum(np.arange(power_rel.shape[1]) * df, x, raw, spec, power_rel, f0, k, amplitude,
                            channel_stats(x))
 
 
@@ -154,8 +156,9 @@ def demodulated_power_rel(spectrum: CurrentSpectrum) -> np.ndarray:
     Bedrosian)."""
     modulus = current_modulus(spectrum)
     mean = float(modulus.mean())
-    spec = hann_spectrum(modulus - mean)
-    return ((spec.real**2 + spec.imag**2) / max(mean**2, TINY))[None, :]
+    _, power = hann_power_from_rfft(scipy.fft.rfft(modulus - mean), modulus.size)
+    power /= max(mean**2, TINY)
+    return power[None, :]
 
 
 def current_modulus(spectrum: CurrentSpectrum) -> np.ndarray:

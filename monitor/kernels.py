@@ -93,25 +93,23 @@ def entropy_flatness(power: np.ndarray, lo: int, hi: int, df_hz: float, skip_hz:
                      skip_width_hz: float) -> tuple[float, float]:
     """Normalised spectral entropy (1 for white noise, → 0 for one line) and flatness in dB (−2.5 dB for white
     noise: E ln χ²₂ − ln E χ²₂ = −γ) of bins lo … hi less those within ``skip_width_hz`` of ``skip_hz``, per
-    row, averaged; (0, −300) when fewer than two bins are left or a row is empty."""
+    row, averaged; (0, −300) when fewer than two bins are left or a row is empty. One logarithm a bin: with
+    q = p/P, −Σ q ln q = ln P − Σ p ln p / P, and the flatness wants Σ ln p too."""
     entropy, flatness = 0.0, 0.0
     for r in range(power.shape[0]):
-        m, total, log_sum = 0, 0.0, 0.0
-        for k in range(lo, hi + 1):
-            if not _skipped(k, df_hz, skip_hz, skip_width_hz):
-                m += 1
-                total += max(power[r, k], TINY)
-        if m < 2 or not total > m * TINY:
-            return 0.0, -300.0
-        h = 0.0
+        m, total, p_log_p, log_sum = 0, 0.0, 0.0, 0.0
         for k in range(lo, hi + 1):
             if not _skipped(k, df_hz, skip_hz, skip_width_hz):
                 p = max(power[r, k], TINY)
-                q = p / total
-                h -= q * math.log(q)
-                log_sum += math.log10(p)
-        entropy += h / math.log(m)
-        flatness += 10.0 * (log_sum / m - math.log10(total / m))
+                ln_p = math.log(p)
+                m += 1
+                total += p
+                p_log_p += p * ln_p
+                log_sum += ln_p
+        if m < 2 or not total > m * TINY:
+            return 0.0, -300.0
+        entropy += (math.log(total) - p_log_p / total) / math.log(m)
+        flatness += 10.0 * (log_sum / m - math.log(total / m)) / math.log(10.0)
     return entropy / power.shape[0], flatness / power.shape[0]
 
 
@@ -138,9 +136,9 @@ def incommensurate_line(power: np.ndarray, lo: int, hi: int, df_hz: float, bases
 
 @_kernel
 def channel_stats(x: np.ndarray) -> np.ndarray:
-    """Per row (channel): non-finite samples, mean, standard deviation, max, min, and how many samples sit at
-    the max and at the min (within 1e-12 of the span) — (rows, 7); the moments of a row with a non-finite sample
-    are NaN."""
+    """Per row (channel): non-finite samples, mean, standard deviation, max, min, and the longest runs of samples
+    at the max and at the min (within 1e-12 of the span) — (rows, 7), the runs being what
+    :func:`clipped_fraction` needs first; the moments of a row with a non-finite sample are NaN."""
     out = np.empty((x.shape[0], 7))
     for r in range(x.shape[0]):
         bad, s, hi, lo = 0, 0.0, -np.inf, np.inf
@@ -153,13 +151,14 @@ def channel_stats(x: np.ndarray) -> np.ndarray:
         n = x.shape[1]
         mean = s / n if bad == 0 else math.nan
         tol = 1e-12 * (hi - lo)
-        ss, at_hi, at_lo = 0.0, 0, 0
-        for v in x[r]:  # second pass: deviations from the mean (no cancellation), and the extremes' counts
+        ss, run_hi, run_lo, longest_hi, longest_lo = 0.0, 0, 0, 0, 0
+        for v in x[r]:  # second pass: deviations from the mean (no cancellation), and the runs at the extremes
             ss += (v - mean) ** 2
-            at_hi += v >= hi - tol
-            at_lo += v <= lo + tol
+            run_hi = run_hi + 1 if v >= hi - tol else 0
+            run_lo = run_lo + 1 if v <= lo + tol else 0
+            longest_hi, longest_lo = max(longest_hi, run_hi), max(longest_lo, run_lo)
         out[r, 0], out[r, 1], out[r, 2], out[r, 3] = bad, mean, math.sqrt(ss / n), hi
-        out[r, 4], out[r, 5], out[r, 6] = lo, at_hi, at_lo
+        out[r, 4], out[r, 5], out[r, 6] = lo, longest_hi, longest_lo
     return out
 
 
@@ -176,9 +175,10 @@ def park_modulus(x: np.ndarray) -> np.ndarray:
 
 
 @_kernel
-def clipped_fraction(x: np.ndarray, f0_hz: float, fs_hz: float) -> np.ndarray:
-    """Per channel (rows), the fraction of samples in flat tops: runs at the channel's maximum (or minimum) value
-    longer than a sampled, quantised sinusoid's own peak can hold.
+def clipped_fraction(x: np.ndarray, stats: np.ndarray, f0_hz: float, fs_hz: float) -> np.ndarray:
+    """Per channel (rows of finite samples, ``stats`` their :func:`channel_stats`), the fraction of samples in
+    flat tops: runs at the channel's maximum (or minimum) value longer than a sampled, quantised sinusoid's own
+    peak can hold.
 
     A sinusoid of amplitude A stays within one ADC step q of its peak for 2 √(2q/A)/(2π f0/fs) samples; a rail
     holds it for as long as the signal is beyond it. Runs of more than twice the former (and of 3 or more) count.
@@ -188,19 +188,15 @@ def clipped_fraction(x: np.ndarray, f0_hz: float, fs_hz: float) -> np.ndarray:
     out = np.zeros(x.shape[0])
     n = x.shape[1]
     for r in range(x.shape[0]):
-        hi, lo = x[r].max(), x[r].min()
+        hi, lo = stats[r, 3], stats[r, 4]
         span = hi - lo
         if not span > 0.0:
             continue
         for sign in (1.0, -1.0):
+            if stats[r, 5 if sign > 0 else 6] < 3:  # no run can count: the common case, decided by the stats
+                continue
             top = hi if sign > 0 else -lo
             at_top = top - 1e-12 * span
-            longest, run = 0, 0
-            for i in range(n):
-                run = run + 1 if sign * x[r, i] >= at_top else 0
-                longest = max(longest, run)
-            if longest < 3:  # no run can count: the common case, decided in one pass
-                continue
             q = 0.0
             for i in range(1, n):
                 if sign * x[r, i] >= top - 0.05 * span and sign * x[r, i - 1] >= top - 0.05 * span:

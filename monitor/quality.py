@@ -80,14 +80,15 @@ DEFAULT_LIMITS = QualityLimits()
 def assess(window: Window, limits: QualityLimits = DEFAULT_LIMITS,
            spectrum: CurrentSpectrum | None = None) -> Verdict:
     """The gate's verdict on one window (``spectrum``: reuse an analysis already made of it)."""
-    # Channels as rows, contiguous, and their statistics in one compiled pass each (the spectrum has the current's).
+    # Channels as rows (the voltage's a transposed view: the kernels read it in place), and their statistics in
+    # one compiled pass each (the spectrum has the current's).
     if spectrum is None:
         current = np.ascontiguousarray(window.phases.T)
         channels, stats = {"current": current}, {"current": channel_stats(current)}
     else:
         channels, stats = {"current": spectrum.phases}, {"current": spectrum.channel_stats}
     if window.voltage_v is not None:
-        channels["voltage"] = np.ascontiguousarray(window.voltage_v.T)
+        channels["voltage"] = window.voltage_v.T
         stats["voltage"] = channel_stats(channels["voltage"])
     reasons: list[Reason] = []
     for name, st in stats.items():
@@ -111,7 +112,7 @@ def assess(window: Window, limits: QualityLimits = DEFAULT_LIMITS,
                               f"sample rate of at least {f_needed / limits.nyquist_fraction * 2:.0f} Hz, got "
                               f"{window.fs_hz:g} Hz"))
     for name, x in channels.items():
-        clipped = clipped_fraction(x, f_nominal, window.fs_hz)
+        clipped = clipped_fraction(x, stats[name], f_nominal, window.fs_hz)
         if np.any(clipped > limits.max_clipped_fraction):
             reasons.append(Reason("clipped", f"{name} flat-topped: {np.max(clipped):.2%} of a channel's samples held "
                                              f"at its extreme values (limit {limits.max_clipped_fraction:.2%})"))

@@ -83,8 +83,10 @@ def breakdown_slip(m: MotorParams, voltage_v: float) -> float:
     return float(res.x)
 
 
+@lru_cache(maxsize=256)
 def at_frequency(m: MotorParams, frequency_hz: float) -> MotorParams:
-    """The same machine on a supply of another frequency (a measured one): the reactances scale with it."""
+    """The same machine on a supply of another frequency (a measured one): the reactances scale with it (cached:
+    monitoring asks twice per window, mostly for a few mHz-rounded frequencies)."""
     return m if frequency_hz == m.supply_frequency_hz else replace(m, supply_frequency_hz=frequency_hz)
 
 

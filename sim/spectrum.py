@@ -35,17 +35,24 @@ def hann_from_rfft(raw: np.ndarray, n: int) -> np.ndarray:
     """:func:`hann_spectrum` from the plain rfft of n samples: the periodic Hann window is three cosine terms,
     so its spectrum is (X[k] − (X[k−1] + X[k+1])/2)/2, scaled by 2/Σw = 4/n. One FFT then serves both the
     windowed spectrum and the analytic signal (:func:`analytic_envelope`)."""
+    return hann_power_from_rfft(raw, n)[0]
+
+
+def hann_power_from_rfft(raw: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(:func:`hann_from_rfft`, its power |X|²) in one compiled pass: a window's analysis reads the power, and
+    squaring a complex spectrum in numpy costs as much again as the windowing."""
     raw = np.asarray(raw, dtype=complex)
-    flat = np.ascontiguousarray(raw.reshape(-1, raw.shape[-1]))
-    return _hann_rows(flat, n).reshape(raw.shape)
+    spec, power = _hann_rows(np.ascontiguousarray(raw.reshape(-1, raw.shape[-1])), n)
+    return spec.reshape(raw.shape), power.reshape(raw.shape)
 
 
 @jit
-def _hann_rows(raw: np.ndarray, n: int) -> np.ndarray:
-    """Rows of rfft bins → their Hann spectra; beyond the ends the spectrum continues conjugate-symmetric
-    (X[−1] = X*[1]; past the last bin X*[m − 2] for even n, X*[m − 1] for odd n)."""
+def _hann_rows(raw: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of rfft bins → their Hann spectra and powers; beyond the ends the spectrum continues
+    conjugate-symmetric (X[−1] = X*[1]; past the last bin X*[m − 2] for even n, X*[m − 1] for odd n)."""
     rows, m = raw.shape
     out = np.empty_like(raw)
+    power = np.empty(raw.shape)
     scale = 2.0 / n
     for r in range(rows):
         x = raw[r]
@@ -54,7 +61,9 @@ def _hann_rows(raw: np.ndarray, n: int) -> np.ndarray:
         for k in range(1, m - 1):
             out[r, k] = (x[k] - 0.5 * (x[k - 1] + x[k + 1])) * scale
         out[r, m - 1] = (x[m - 1] - 0.5 * (x[m - 2] + last)) * scale
-    return out
+        for k in range(m):
+            power[r, k] = out[r, k].real * out[r, k].real + out[r, k].imag * out[r, k].imag
+    return out, power
 
 
 def analytic_envelope(raw: np.ndarray, n: int) -> np.ndarray:
@@ -82,8 +91,8 @@ def _bin_kernel(n: int, k: int) -> np.ndarray:
 def hann_bin(x: np.ndarray, k: int) -> np.ndarray:
     """:func:`hann_spectrum` at bin ``k`` alone (one dot product per channel instead of a whole FFT)."""
     x = np.asarray(x, dtype=float)
-    re, im = np.moveaxis(x @ _bin_kernel(x.shape[-1], int(k)).T, -1, 0)
-    return re + 1j * im
+    parts = x @ _bin_kernel(x.shape[-1], int(k)).T
+    return parts[..., 0] + 1j * parts[..., 1]
 
 
 def spectrum_db(x: np.ndarray, fs_hz: float) -> tuple[np.ndarray, np.ndarray]:
@@ -142,13 +151,34 @@ def strongest_line(power: np.ndarray, df_hz: float, f_min_hz: float,
     of their sum."""
     power = np.asarray(power, dtype=float)
     n_bins = power.shape[-1]
-    k_min = max(int(np.ceil(f_min_hz / df_hz)), 1)
+    k_min = max(math.ceil(f_min_hz / df_hz), 1)
     k_max = max(min(int(f_max_hz / df_hz) if math.isfinite(f_max_hz) else n_bins, n_bins - 2), k_min)
-    band = power[..., k_min: k_max + 1]
-    k = k_min + int(np.argmax(band if band.ndim == 1 else band.sum(axis=0)))
-    near = np.sqrt(np.atleast_2d(power)[:, k - 1: k + 2])  # the peak and its neighbours suffice
-    delta, amplitude = _grandke_all(near[:, 1].copy(), near[:, 0].copy(), near[:, 2].copy())
-    return k, float((k + np.mean(delta)) * df_hz), amplitude if power.ndim > 1 else amplitude[0]
+    if k_max > n_bins - 2:
+        raise ValueError(f"no bin with both neighbours from {f_min_hz:g} Hz in a spectrum of {n_bins} bins")
+    k, delta, amplitude = _strongest_bin(np.ascontiguousarray(np.atleast_2d(power)), k_min, k_max)
+    return k, (k + delta) * df_hz, amplitude if power.ndim > 1 else amplitude[0]
+
+
+@jit
+def _strongest_bin(power: np.ndarray, k_min: int, k_max: int) -> tuple[int, float, np.ndarray]:
+    """The first bin k_min … k_max where the rows' summed power peaks (where numpy's argmax would stop: the
+    first maximum, or the first NaN), the rows' mean :func:`grandke` offset there (summed in order, as numpy's
+    mean of fewer than 8) and each row's amplitude."""
+    k, best = k_min, -np.inf
+    for j in range(k_min, k_max + 1):
+        total = power[0, j]
+        for r in range(1, power.shape[0]):
+            total += power[r, j]
+        if total != total:
+            k = j
+            break
+        if total > best:
+            k, best = j, total
+    delta, amplitude = 0.0, np.empty(power.shape[0])
+    for r in range(power.shape[0]):
+        d, amplitude[r] = grandke(math.sqrt(power[r, k]), math.sqrt(power[r, k - 1]), math.sqrt(power[r, k + 1]))
+        delta = d if r == 0 else delta + d
+    return k, delta / power.shape[0], amplitude
 
 
 def dominant_line(x: np.ndarray, fs_hz: float, *, f_min_hz: float = 1.0) -> tuple[float, np.ndarray]:

@@ -59,6 +59,11 @@ def test_incommensurate_line_skips_the_multiples_of_its_bases():
     assert kernels.incommensurate_line(power, 20, 30, DF, np.array([1.0]), 2.0) == (-300.0, 0.0)
 
 
+def longest_run(mask):
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
+    return np.max(np.diff(edges.reshape(-1, 2), axis=1), initial=0)
+
+
 def test_channel_stats_and_park_modulus():
     x = RNG.normal(2.0, 3.0, (3, 5000))
     x[1, 7] = x[1].max() + 1.0
@@ -67,6 +72,15 @@ def test_channel_stats_and_park_modulus():
     np.testing.assert_allclose(st[:, 1], x.mean(axis=1), rtol=1e-12)
     np.testing.assert_allclose(st[:, 2], x.std(axis=1), rtol=1e-12)
     assert list(st[:, 0]) == [0, 0, 0] and st[1, 5] == 2 and st[1, 3] == x[1].max()
+    x[1, 100] = x[1, 7]  # a third sample at the max, apart: the longest run stays 2
+    x[0, 20:25] = x[0].min()
+    st = kernels.channel_stats(x)
+    tol = 1e-12 * (x.max(axis=1) - x.min(axis=1))
+    for r in range(3):
+        assert st[r, 5] == longest_run(x[r] >= x[r].max() - tol[r])
+        assert st[r, 6] == longest_run(x[r] <= x[r].min() + tol[r])
+    assert (st[1, 5], st[0, 6]) == (2, 5)
+    np.testing.assert_array_equal(kernels.channel_stats(x.T.copy().T), st)  # a transposed (F-order) view alike
     x[2, 3] = np.nan
     assert kernels.channel_stats(x)[2, 0] == 1
     t = np.arange(1000) / 1000
@@ -79,6 +93,7 @@ def test_clipped_fraction_counts_rails_not_quantised_peaks():
     sine = 10.0 * np.sin(2 * np.pi * 50 * t)
     quantised = np.round(sine / (20.0 / 2**12)) * (20.0 / 2**12)
     railed = np.clip(sine, -9.0, 9.0)
-    got = kernels.clipped_fraction(np.stack([sine, quantised, railed]), 50.0, 10000.0)
+    x = np.stack([sine, quantised, railed])
+    got = kernels.clipped_fraction(x, kernels.channel_stats(x), 50.0, 10000.0)
     assert got[0] == 0.0 and got[1] == 0.0
     assert got[2] == pytest.approx(np.mean(np.abs(sine) >= 9.0), abs=2e-3)

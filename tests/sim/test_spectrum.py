@@ -10,6 +10,7 @@ from sim.spectrum import (
     hann_bin,
     hann_from_rfft,
     hann_peak,
+    hann_power_from_rfft,
     hann_spectrum,
     strongest_line,
 )
@@ -22,6 +23,8 @@ def test_hann_spectrum_from_the_plain_rfft_equals_the_windowed_one(n):
     reference = np.fft.rfft(x * w) * 2 / w.sum()
     np.testing.assert_allclose(hann_from_rfft(np.fft.rfft(x), n), reference, atol=1e-14)
     np.testing.assert_allclose(hann_spectrum(x), reference, atol=1e-14)
+    spec, power = hann_power_from_rfft(np.fft.rfft(x), n)
+    np.testing.assert_array_equal(power, spec.real**2 + spec.imag**2)  # numpy's |X|², to the last bit
     np.testing.assert_allclose(hann_bin(x, 37), reference[:, 37], atol=1e-14)
     np.testing.assert_allclose(analytic_envelope(np.fft.rfft(x), n), np.abs(hilbert(x)), atol=1e-12)
 
@@ -47,3 +50,16 @@ def test_strongest_line_searches_only_its_band():
     assert strongest_line(power, 1.0, 1.0)[1] == pytest.approx(300.0)
     k, f_hz, amplitude = strongest_line(power, 1.0, 25.0, 75.0)
     assert (k, f_hz) == (50, pytest.approx(50.0)) and amplitude == pytest.approx(1.0, rel=1e-9)
+
+
+def test_strongest_line_of_several_channels_is_numpys_argmax_of_their_sum():
+    power = np.random.default_rng(3).exponential(1.0, (3, 200))
+    k, f_hz, amplitude = strongest_line(power, 0.5, 10.0, 60.0)
+    assert k == 20 + int(np.argmax(power[:, 20:121].sum(axis=0)))
+    delta, reference = hann_peak(np.sqrt(power), k)
+    assert f_hz == (k + np.mean(delta)) * 0.5
+    np.testing.assert_array_equal(amplitude, reference)
+    power[1, 70] = np.nan  # numpy's argmax stops at the first NaN
+    assert strongest_line(power, 0.5, 10.0, 60.0)[0] == 70
+    with pytest.raises(ValueError, match="no bin"):
+        strongest_line(power, 0.5, 99.5)
