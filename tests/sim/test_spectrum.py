@@ -25,6 +25,8 @@ def test_hann_spectrum_from_the_plain_rfft_equals_the_windowed_one(n):
     np.testing.assert_allclose(hann_spectrum(x), reference, atol=1e-14)
     spec, power = hann_power_from_rfft(np.fft.rfft(x), n)
     np.testing.assert_array_equal(power, spec.real**2 + spec.imag**2)  # numpy's |X|², to the last bit
+    raw = np.fft.rfft(x)
+    np.testing.assert_array_equal(spec[:, 1:-1], (raw[:, 1:-1] - 0.5 * (raw[:, :-2] + raw[:, 2:])) * (2.0 / n))
     np.testing.assert_allclose(hann_bin(x, 37), reference[:, 37], atol=1e-14)
     np.testing.assert_allclose(analytic_envelope(np.fft.rfft(x), n), np.abs(hilbert(x)), atol=1e-12)
 
