@@ -51,7 +51,6 @@ from monitor.analysis import (
     current_spectrum,
     demodulated_power_rel,
     estimate_speed,
-    median_level_db,
     median_levels_db,
     noise_floor_db,
 )
@@ -141,10 +140,11 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
         skip = {"skip_hz": f0, "skip_width_hz": self.exclude_hz}
         mesh_band = f0 + fm * (1 + np.array([-1, 1]) * self.mesh_band_orders)
         noise = noise_floor_db(spec, window.fs_hz, tuple(self.noise_band))
-        env_noise = median_level_db(env_power, df, *(np.asarray(self.noise_band) * window.fs_hz / 2))
+        env_floor, env_noise = median_levels_db(env_power, df, np.array([[lo, hi], np.asarray(self.noise_band)
+                                                                          * window.fs_hz / 2]))
         octaves = _octave_bands(self.octave_centres_hz, min(f_top, self.noise_band[0] * window.fs_hz / 2))
         current_floors = median_levels_db(spec.power_rel, df, np.vstack([[lo, hi], mesh_band, octaves]), **skip)
-        floors = [*current_floors[:2], noise, median_level_db(env_power, df, lo, hi), env_noise]
+        floors = [*current_floors[:2], noise, env_floor, env_noise]
         entropy, flatness = entropy_flatness(spec.power_rel, int(spec.bin_of(lo)),
                                              int(spec.bin_of(min(f0 + 2.25 * fm, f_top))), df, f0, self.exclude_hz)
         supply = [f0, f0 - window.asset.motor.supply_frequency_hz, float(np.sqrt(np.mean(spec.fundamental_a**2) / 2)),

@@ -22,8 +22,13 @@ from sim.spectrum import grandke
 TINY = 1e-30
 
 
-def _kernel(f):
-    return jit(f, captured=(f, grandke))
+def _kernel(f=None, **options):
+    """:func:`sim.jit.jit` keyed on this module's source too (each kernel captures itself) and on grandke's."""
+
+    def wrap(g):
+        return jit(g, captured=(g, grandke), **options)
+
+    return wrap(f) if f is not None else wrap
 
 
 @_kernel
@@ -140,31 +145,55 @@ def incommensurate_line(power: np.ndarray, lo: int, hi: int, df_hz: float, bases
     return level, level - 10.0 * math.log10(max(np.median(power[lo: hi + 1]), TINY))
 
 
-@_kernel
 def channel_stats(x: np.ndarray) -> np.ndarray:
     """Per row (channel): non-finite samples, mean, standard deviation, max, min, and the longest runs of samples
     at the max and at the min (within 1e-12 of the span) — (rows, 7), the runs being what
-    :func:`clipped_fraction` needs first; the moments of a row with a non-finite sample are NaN."""
-    out = np.empty((x.shape[0], 7))
-    for r in range(x.shape[0]):
-        bad, s, hi, lo = 0, 0.0, -np.inf, np.inf
-        for v in x[r]:
-            if np.isfinite(v):
-                s += v
-                hi, lo = max(hi, v), min(lo, v)
-            else:
-                bad += 1
-        n = x.shape[1]
-        mean = s / n if bad == 0 else math.nan
-        tol = 1e-12 * (hi - lo)
-        ss, run_hi, run_lo, longest_hi, longest_lo = 0.0, 0, 0, 0, 0
-        for v in x[r]:  # second pass: deviations from the mean (no cancellation), and the runs at the extremes
-            ss += (v - mean) ** 2
-            run_hi = run_hi + 1 if v >= hi - tol else 0
-            run_lo = run_lo + 1 if v <= lo + tol else 0
-            longest_hi, longest_lo = max(longest_hi, run_hi), max(longest_lo, run_lo)
-        out[r, 0], out[r, 1], out[r, 2], out[r, 3] = bad, mean, math.sqrt(ss / n), hi
-        out[r, 4], out[r, 5], out[r, 6] = lo, longest_hi, longest_lo
+    :func:`clipped_fraction` needs first; a row with a non-finite sample has NaN for all but its count.
+
+    The extremes are numpy's reductions (vectorised; a compiled loop's running max is several times slower), the
+    rest :func:`_channel_moments`' vectorisable passes."""
+    x = np.ascontiguousarray(x, dtype=float)
+    return _channel_moments(x, x.max(axis=1), x.min(axis=1))
+
+
+@_kernel
+def _longest_run(row: np.ndarray, level: float, sign: float) -> int:
+    """The longest run of consecutive samples with sign × sample ≥ level."""
+    run, longest = 0, 0
+    for v in row:
+        run = run + 1 if sign * v >= level else 0
+        longest = max(longest, run)
+    return longest
+
+
+@_kernel(fastmath={"reassoc", "contract"})
+def _channel_moments(x: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> np.ndarray:
+    """:func:`channel_stats` given each row's max and min. Reassociated sums (so they vectorise: the moments move
+    by rounding only); no finite-math assumption, so the non-finite count is exact."""
+    rows, n = x.shape
+    out = np.full((rows, 7), np.nan)
+    for r in range(rows):
+        row = x[r]
+        bad = 0
+        for i in range(n):
+            bad += not np.isfinite(row[i])
+        out[r, 0] = bad
+        if bad:
+            continue
+        total = 0.0
+        for i in range(n):
+            total += row[i]
+        mean = total / n
+        tol = 1e-12 * (hi[r] - lo[r])
+        top, bottom = hi[r] - tol, lo[r] + tol
+        ss, at_hi, at_lo = 0.0, 0, 0
+        for i in range(n):  # second pass: deviations from the mean (no cancellation), and the extremes' counts
+            ss += (row[i] - mean) ** 2
+            at_hi += row[i] >= top
+            at_lo += row[i] <= bottom
+        out[r, 1], out[r, 2], out[r, 3], out[r, 4] = mean, math.sqrt(ss / n), hi[r], lo[r]
+        out[r, 5] = _longest_run(row, top, 1.0) if at_hi > 1 else at_hi  # one sample or none: no run to follow
+        out[r, 6] = _longest_run(row, -bottom, -1.0) if at_lo > 1 else at_lo
     return out
 
 

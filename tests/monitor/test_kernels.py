@@ -85,8 +85,11 @@ def test_channel_stats_and_park_modulus():
         assert st[r, 6] == longest_run(x[r] <= x[r].min() + tol[r])
     assert (st[1, 5], st[0, 6]) == (2, 5)
     np.testing.assert_array_equal(kernels.channel_stats(x.T.copy().T), st)  # a transposed (F-order) view alike
+    assert st[2, 5] == 1 and st[2, 6] == 1  # one sample at each extreme: a run of one
     x[2, 3] = np.nan
-    assert kernels.channel_stats(x)[2, 0] == 1
+    x[0, 4] = np.inf
+    st = kernels.channel_stats(x)
+    assert list(st[:, 0]) == [1, 0, 1] and np.isnan(st[[0, 2], 1:]).all() and np.isfinite(st[1]).all()
     t = np.arange(1000) / 1000
     phases = 5.0 * np.cos(2 * np.pi * 50 * t - np.array([[0.0], [2 * np.pi / 3], [-2 * np.pi / 3]]))
     np.testing.assert_allclose(kernels.park_modulus(phases), 5.0, rtol=1e-12)
