@@ -10,6 +10,7 @@ noise spectra differs from one spectrum's by about 1 dB.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -58,7 +59,7 @@ class CurrentSpectrum:
     def ac_power_a2(self) -> np.ndarray:
         return self.channel_stats[:, 2] ** 2
 
-    @property
+    @cached_property
     def df_hz(self) -> float:
         return float(self.f_hz[1] - self.f_hz[0])
 
@@ -69,9 +70,11 @@ class CurrentSpectrum:
         ac = float(np.sum(self.ac_power_a2))
         return float(np.sum(self.fundamental_a**2) / 2 / ac) if ac > 0 else 0.0
 
-    def bin_of(self, f_hz: np.ndarray | float) -> np.ndarray:
-        k = np.rint(np.asarray(f_hz) / self.df_hz).astype(int)
-        return np.minimum(np.maximum(k, 0), self.f_hz.size - 1)  # np.clip costs 3 times as much on a few bins
+    def bins_of(self, f_hz: Iterable[float]) -> np.ndarray:
+        """The nearest bins (int64) of a few frequencies, clipped to the spectrum: Python arithmetic, which on a
+        handful of values costs a fraction of numpy's calls."""
+        df, top = self.df_hz, self.f_hz.size - 1
+        return np.array([min(max(round(float(f) / df), 0), top) for f in f_hz], dtype=np.int64)
 
 
 def current_spectrum(window: Window) -> CurrentSpectrum:
@@ -139,14 +142,15 @@ def estimate_speed(window: Window, spectrum: CurrentSpectrum) -> SpeedEstimate:
     if window.voltage_v is None:
         phase_v, voltage = None, motor.rated_voltage_v
     else:
-        phase_v = hann_bin(window.voltage_v.T, spectrum.fundamental_bin) @ LINE_TO_PHASE
-        voltage = float(np.mean(np.abs(phase_v)) * math.sqrt(1.5))  # peak phase → RMS line
+        # Three complex numbers: plain Python arithmetic from here on (numpy's per-call cost dominates).
+        phase_v = (hann_bin(window.voltage_v.T, spectrum.fundamental_bin) @ LINE_TO_PHASE).tolist()
+        voltage = sum(abs(v) for v in phase_v) / 3 * math.sqrt(1.5)  # peak phase → RMS line
     if window.speed_rpm is not None:
         return SpeedEstimate(1.0 - window.speed_rpm / sync_rpm, window.speed_rpm, "speed_input", voltage)
-    current = spectrum.spectrum[:, spectrum.fundamental_bin]
     if phase_v is not None:
-        v = phase_v[: current.size]
-        impedance = complex(np.sum(v * np.conj(current)) / max(float(np.sum(np.abs(current) ** 2)), TINY))
+        current = spectrum.spectrum[:, spectrum.fundamental_bin].tolist()
+        power = sum(v * i.conjugate() for v, i in zip(phase_v, current, strict=False))  # phase a alone: one term
+        impedance = power / max(sum(abs(i) ** 2 for i in current), TINY)
         slip, ratio = mot.slip_from_impedance(motor, impedance)
         return SpeedEstimate(slip, (1.0 - slip) * sync_rpm, "power", voltage, ratio)
     rms = float(np.sqrt(np.mean(spectrum.fundamental_a**2) / 2))

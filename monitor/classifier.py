@@ -77,6 +77,10 @@ class WindowAnalysis:
         return self.quality.ok and self.plausibility.ok
 
 
+#: The feature step's default features (stateless: one instance serves every window).
+_DEFAULT_FEATURES = CurrentFeatures()
+
+
 class WindowFeatures(TransformerMixin, BaseEstimator):
     """Windows → features (n_windows, n_features), a NaN row for each window the quality gate refuses or the
     plausibility check rejects (the classifier answers those ``unknown``); stateless. ``features``: a
@@ -97,7 +101,7 @@ class WindowFeatures(TransformerMixin, BaseEstimator):
 
     @property
     def _features(self) -> CurrentFeatures:
-        return CurrentFeatures() if self.features is None else self.features
+        return _DEFAULT_FEATURES if self.features is None else self.features
 
     def fit(self, X: Sequence[Window], y: object = None) -> WindowFeatures:
         self._features.fit(X)
@@ -172,9 +176,11 @@ class RegimeClassifier(ClassifierMixin, BaseEstimator):
         X = np.asarray(X, dtype=float)
         out = np.zeros((X.shape[0], self.classes_.size))
         gated = _gated(X)
-        out[gated, -1] = 1.0
-        if np.any(~gated):
+        if not gated.any():  # serving's case: one usable row, no masks to apply
+            out[:, :-1] = _proba(self.estimator_, X)
+        elif not gated.all():
             out[~gated, :-1] = _proba(self.estimator_, X[~gated])
+        out[gated, -1] = 1.0
         return out
 
     def predict(self, X: np.ndarray) -> np.ndarray:
@@ -215,13 +221,17 @@ def _gated(X: np.ndarray) -> np.ndarray:
 
 def _proba(estimator: BaseEstimator, X: np.ndarray) -> np.ndarray:
     """Class probabilities (columns ``estimator.classes_``). A fitted LightGBM model answers through its booster:
-    the same numbers as its ``predict_proba``, without the ~1 ms of parameter and input checks per call, and on
-    one thread (OpenMP threads for one window cost 5 ms on a loaded 2-core machine, against 0.15 ms)."""
+    the same numbers as its ``predict_proba``, without the ~1 ms of parameter and input checks per call, on one
+    thread (OpenMP threads for one window cost 5 ms on a loaded 2-core machine, against 0.15 ms), and one row —
+    serving's case — through the C API's single-row path (:mod:`monitor.booster`)."""
     booster = getattr(estimator, "booster_", None)
     if booster is None:
         return estimator.predict_proba(X)
-    p = booster.predict(X, num_threads=1)
-    return np.column_stack([1.0 - p, p]) if p.ndim == 1 else p
+    from monitor.booster import single_row  # lightgbm is imported only where a model uses it
+
+    p = single_row(booster).predict(X[0]) if X.shape[0] == 1 else booster.predict(X, num_threads=1)
+    p = np.reshape(p, (X.shape[0], -1))
+    return np.hstack([1.0 - p, p]) if p.shape[1] == 1 else p
 
 
 def _default_estimator() -> BaseEstimator:

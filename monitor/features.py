@@ -131,26 +131,29 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
         fm = window.asset.mesh_frequency_hz(speed.speed_rpm)
         f_top = USABLE_NYQUIST_FRACTION * window.fs_hz / 2
         half = max(2, math.ceil(self.search_hz / df))
-        r = np.asarray(self.line_ratios, dtype=float)
-        lines = _line_db(spec.power_rel, spec.bin_of(np.concatenate([np.abs(f0 - r * fm), f0 + r * fm])), half)
+        ratios = [float(x) for x in self.line_ratios]  # a few numbers: Python arithmetic (numpy's calls cost more)
+        lines = _line_db(spec.power_rel, spec.bins_of([abs(f0 - x * fm) for x in ratios]
+                                                      + [f0 + x * fm for x in ratios]), half)
         env_power = demodulated_power_rel(spec)
-        env_lines = _line_db(env_power, spec.bin_of(r * fm), half)
+        env_lines = _line_db(env_power, spec.bins_of([x * fm for x in ratios]), half)
 
         lo, hi = self.floor_band_hz
         skip = {"skip_hz": f0, "skip_width_hz": self.exclude_hz}
-        mesh_band = f0 + fm * (1 + np.array([-1, 1]) * self.mesh_band_orders)
+        mesh_band = (f0 + fm * (1 - self.mesh_band_orders), f0 + fm * (1 + self.mesh_band_orders))
         noise = noise_floor_db(spec, window.fs_hz, tuple(self.noise_band))
-        env_floor, env_noise = median_levels_db(env_power, df, np.array([[lo, hi], np.asarray(self.noise_band)
-                                                                          * window.fs_hz / 2]))
-        octaves = _octave_bands(self.octave_centres_hz, min(f_top, self.noise_band[0] * window.fs_hz / 2))
-        current_floors = median_levels_db(spec.power_rel, df, np.vstack([[lo, hi], mesh_band, octaves]), **skip)
+        noise_band = tuple(x * window.fs_hz / 2 for x in self.noise_band)
+        env_floor, env_noise = median_levels_db(env_power, df, [(lo, hi), noise_band])
+        octaves = _octave_bands(self.octave_centres_hz, min(f_top, noise_band[0]))
+        current_floors = median_levels_db(spec.power_rel, df, [(lo, hi), mesh_band, *octaves], **skip)
         floors = [*current_floors[:2], noise, env_floor, env_noise]
-        entropy, flatness = entropy_flatness(spec.power_rel, int(spec.bin_of(lo)),
-                                             int(spec.bin_of(min(f0 + 2.25 * fm, f_top))), df, f0, self.exclude_hz)
-        supply = [f0, f0 - window.asset.motor.supply_frequency_hz, float(np.sqrt(np.mean(spec.fundamental_a**2) / 2)),
-                  spec.fundamental_share, *_harmonics(spec, f_top, self.max_harmonic)]
+        shape_lo, shape_hi = spec.bins_of((lo, min(f0 + 2.25 * fm, f_top)))
+        entropy, flatness = entropy_flatness(spec.power_rel, int(shape_lo), int(shape_hi), df, f0, self.exclude_hz)
+        rms_a = math.sqrt(sum(a * a for a in spec.fundamental_a.tolist()) / spec.fundamental_a.size / 2)
+        supply = [f0, f0 - window.asset.motor.supply_frequency_hz, rms_a, spec.fundamental_share,
+                  *_harmonics(spec, f_top, self.max_harmonic)]
+        n_r = len(ratios)
         margins = [floors[0] - noise, floors[1] - noise, floors[3] - env_noise,
-                   *(np.maximum(lines[: r.size], lines[r.size:]) - noise), *(current_floors[2:] - noise)]
+                   *(np.maximum(lines[:n_r], lines[n_r:]) - noise), *(current_floors[2:] - noise)]
         incommensurate = _incommensurate_line(env_power[0], df, fm, f0, lo, half * df, min(2.25 * fm, f_top),
                                               self.max_denominator)
         return np.concatenate([supply, [speed.slip, speed.speed_rpm, fm], lines, env_lines, floors,
@@ -210,11 +213,10 @@ def _incommensurate_line(env_power: np.ndarray, df_hz: float, fm_hz: float, f0_h
     return incommensurate_line(np.ascontiguousarray(env_power), lo, hi, df_hz, bases, half_hz + 4 * df_hz)
 
 
-def _octave_bands(centres_hz: Sequence[float], top_hz: float) -> np.ndarray:
-    """Octave bands (fc/√2, fc·√2) as (k, 2) in Hz, cut at ``top_hz``; a band starting above it is left empty
-    (its floor NaN: a sample rate too low for it)."""
-    centres = np.asarray(centres_hz, dtype=float)
-    return np.column_stack([centres / math.sqrt(2), np.minimum(centres * math.sqrt(2), top_hz)])
+def _octave_bands(centres_hz: Sequence[float], top_hz: float) -> list[tuple[float, float]]:
+    """Octave bands (fc/√2, fc·√2) in Hz, cut at ``top_hz``; a band starting above it is left empty (its floor
+    NaN: a sample rate too low for it)."""
+    return [(c / math.sqrt(2), min(c * math.sqrt(2), top_hz)) for c in centres_hz]
 
 
 def _line_db(power_rel: np.ndarray, bins: np.ndarray, half: int) -> np.ndarray:
@@ -226,11 +228,10 @@ def _line_db(power_rel: np.ndarray, bins: np.ndarray, half: int) -> np.ndarray:
 def _harmonics(spec: CurrentSpectrum, f_top: float, max_harmonic: int) -> tuple[float, float]:
     """(THD in dB, share of the odd harmonics in the harmonic power) from harmonics 2 … max_harmonic below f_top,
     harmonic powers averaged over the phases."""
-    h = np.arange(2, max_harmonic + 1)
-    h = h[h * spec.fundamental_hz <= f_top]
-    if h.size == 0:
+    h = [k for k in range(2, max_harmonic + 1) if k * spec.fundamental_hz <= f_top]
+    if not h:
         return math.nan, math.nan
-    p = peak_powers(spec.power_rel, spec.bin_of(h * spec.fundamental_hz).astype(np.int64), 1)
-    total = float(p.sum())
+    p = peak_powers(spec.power_rel, spec.bins_of([k * spec.fundamental_hz for k in h]), 1).tolist()
+    total = sum(p)
     thd_db = 10 * math.log10(max(total, TINY))
-    return thd_db, float(p[h % 2 == 1].sum() / total) if total > 0 else 0.0
+    return thd_db, sum(v for k, v in zip(h, p, strict=True) if k % 2 == 1) / total if total > 0 else 0.0
