@@ -1,8 +1,9 @@
 """Timing of features + prediction for one 1 s window at 10 kHz (issue 6 target: ≤ 3 ms on one core).
 
-Run: .venv/bin/python bench/bench_classifier.py MODEL.skops  (plain printed figures, no assertions). The window
-is a simulated one (paper preset, damping 0.05, wear 15 µm: chaotic) through the sensor model at 50 dB SNR,
-16-bit ADC; the model any trained one (``epg train``). This machine's speed drifts by up to 3x within minutes
+Run: .venv/bin/python bench/bench_classifier.py MODEL.skops  (plain printed figures, no assertions). The windows
+are simulated ones (paper preset, wear 15 µm; damping 0.05: chaotic, the stages timed on it; damping 0.16:
+period 2, which adds the period classifier) through the sensor model at 50 dB SNR, 16-bit ADC; the model any
+trained one (``epg train``). This machine's speed drifts by up to 3x within minutes
 (shared host): a reference, scipy's rfft of the window's three phases, is timed interleaved with each case and
 every figure is also given in units of it.
 """
@@ -32,13 +33,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_features import interleaved  # noqa: E402  (the same timing loop as the feature bench)
 
 
-def main(model_path: Path) -> None:
-    model = load_model(model_path)
-    run = simulate("paper", OperatingPoint(damping_ratio=0.05, wear_um=15.0), duration_s=1.2, transient_s=0.5,
-                   options=SolverOptions(sample_rate_hz=20000.0))
+def _window(damping_ratio: float) -> Window:
+    run = simulate("paper", OperatingPoint(damping_ratio=damping_ratio, wear_um=15.0), duration_s=1.2,
+                   transient_s=0.5, options=SolverOptions(sample_rate_hz=20000.0))
     sensor = SensorModel(current_snr_db=50.0, voltage_snr_db=50.0, adc_bits=16)
     sw = sensor.windows(run.i_abc_a, run.v_ll_v, run.fs_hz, np.random.default_rng(0))[0]
-    w = Window(sw.current_a, sw.voltage_v, sw.fs_hz, Asset.from_preset(run.model.preset))
+    return Window(sw.current_a, sw.voltage_v, sw.fs_hz, Asset.from_preset(run.model.preset))
+
+
+def main(model_path: Path) -> None:
+    model = load_model(model_path)
+    w, periodic = _window(0.05), _window(0.16)
     features = model.named_steps["features"]
     row = features.transform([w])
     head = model[1:]
@@ -57,8 +62,11 @@ def main(model_path: Path) -> None:
         "prediction on the feature row": lambda: head.predict_proba(row),
         "features + prediction (Pipeline.predict_proba)": lambda: model.predict_proba([w]),
         "classify_window (+ period, reasons)": lambda: classify_window(model, w),
+        "classify_window, the period-2 window": lambda: classify_window(model, periodic),
     }
-    print(f"window: {w.n_samples} samples at {w.fs_hz:g} Hz, {row.shape[1]} features; model {model_path}")
+    print(f"window: {w.n_samples} samples at {w.fs_hz:g} Hz, {row.shape[1]} features; model {model_path}; "
+          f"labels {classify_window(model, w).label}, {classify_window(model, periodic).label} "
+          f"(period {classify_window(model, periodic).period})")
     times = interleaved(cases)
     ref = np.median(times["reference: rfft of 3 x 10000 samples"])
     for label, t in times.items():
