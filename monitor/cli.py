@@ -45,7 +45,8 @@ def _estimator(name: str, seed: int):
 def _add_train(sub) -> None:
     p = sub.add_parser("train", help="train the regime classifier on a dataset; write the model and its card",
                        description="Grouped k-fold over contiguous cells of the operating points, then the fit on "
-                                   "all trainable windows (clean, 70 dB, 50 dB). Writes OUT/NAME.skops and "
+                                   "all trainable windows (clean; 70 and 50 dB in three noise realisations each, "
+                                   "every level weighing the same). Writes OUT/NAME.skops and "
                                    "OUT/NAME.card.json.")
     p.add_argument("--dataset", type=Path, required=True, help="dataset folder (dataset.json, manifest, signals)")
     p.add_argument("--out", type=Path, default=Path("models"), help="output folder (models/)")
