@@ -88,16 +88,26 @@ def _summary(true: np.ndarray, predicted: np.ndarray) -> dict:
     }
 
 
+def _confusion(true: np.ndarray, predicted: np.ndarray) -> list[list[int]]:
+    """Rows the true classes, columns the predicted ones and ``unknown``."""
+    return confusion_matrix(true, predicted, labels=list(PREDICTED))[: len(CLASSES)].tolist()
+
+
+def _confidence(proba: np.ndarray, classes: np.ndarray, true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(top-class probability, whether that class is right) per row of ``proba`` (columns ``classes``, the last
+    ``unknown``): what the calibration is measured on."""
+    top = proba[:, :-1]
+    return top.max(axis=1), classes[:-1][np.argmax(top, axis=1)] == true
+
+
 def _scores(true: np.ndarray, predicted: np.ndarray, fold: np.ndarray, n_folds: int) -> dict:
     per_fold = [macro_f1(true[fold == k], predicted[fold == k]) for k in range(n_folds) if np.any(fold == k)]
     return {
         **_summary(true, predicted),
         "macro_f1_per_fold": per_fold,
         "macro_f1_fold_std": float(np.std(per_fold)) if per_fold else float("nan"),
-        "confusion": confusion_matrix(true, predicted, labels=list(PREDICTED))[: len(CLASSES)].tolist(),
-        "confusion_per_fold": [confusion_matrix(true[fold == k], predicted[fold == k],
-                                                labels=list(PREDICTED))[: len(CLASSES)].tolist()
-                               for k in range(n_folds)],
+        "confusion": _confusion(true, predicted),
+        "confusion_per_fold": [_confusion(true[fold == k], predicted[fold == k]) for k in range(n_folds)],
     }
 
 
@@ -195,9 +205,7 @@ def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[f
             pred[rows] = heads[k].predict(X[rows])
             visual[rows] = rules[k].predict([peaks[i] for i in rows])
         zero_one, samples = zero_one_labels(s.windows, usable, seed)
-        top = proba[:, :-1]
-        conf = top.max(axis=1)
-        correct = classes[:-1][np.argmax(top, axis=1)] == regime
+        conf, correct = _confidence(proba, classes, regime)
         floors = np.array([noise_floor_db(current_spectrum(w), w.fs_hz) for w in s.windows])
         report["snr"][_name(snr)] = {
             "windows": len(s), "usable": int(usable.sum()),
@@ -241,13 +249,11 @@ def score(model: Pipeline, data: LabelledWindows, *, eval_snr_db: Sequence[float
         proba = clf.predict_proba(X)
         pred = clf.labels(proba)
         usable = ~np.all(np.isnan(X), axis=1)
-        top = proba[:, :-1]
-        correct = clf.classes_[:-1][np.argmax(top, axis=1)] == regime
+        conf, correct = _confidence(proba, clf.classes_, regime)
         report["snr"][_name(snr)] = {
             "windows": len(s), "usable": int(usable.sum()),
-            "classifier": {**_summary(regime, pred), "confusion": confusion_matrix(
-                regime, pred, labels=list(PREDICTED))[: len(CLASSES)].tolist()},
-            "calibration": bootstrap_ece(top.max(axis=1)[usable], correct[usable], s.points[usable], n_boot, seed),
+            "classifier": {**_summary(regime, pred), "confusion": _confusion(regime, pred)},
+            "calibration": bootstrap_ece(conf[usable], correct[usable], s.points[usable], n_boot, seed),
         }
     return report
 

@@ -80,15 +80,15 @@ DEFAULT_LIMITS = QualityLimits()
 def assess(window: Window, limits: QualityLimits = DEFAULT_LIMITS,
            spectrum: CurrentSpectrum | None = None) -> Verdict:
     """The gate's verdict on one window (``spectrum``: reuse an analysis already made of it)."""
-    # Channels as rows (the voltage's a transposed view: the kernels read it in place), and their statistics in
-    # one compiled pass each (the spectrum has the current's).
+    # Channels as rows, contiguous (one copy each, which both kernels read), and their statistics (the spectrum
+    # has the current's).
     if spectrum is None:
         current = np.ascontiguousarray(window.phases.T)
         channels, stats = {"current": current}, {"current": channel_stats(current)}
     else:
         channels, stats = {"current": spectrum.phases}, {"current": spectrum.channel_stats}
     if window.voltage_v is not None:
-        channels["voltage"] = window.voltage_v.T
+        channels["voltage"] = np.ascontiguousarray(window.voltage_v.T)
         stats["voltage"] = channel_stats(channels["voltage"])
     reasons: list[Reason] = []
     for name, st in stats.items():

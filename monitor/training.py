@@ -28,13 +28,13 @@ from monitor.window import Asset, Window
 from sim.params import MotorParams, OperatingPoint
 from sim.sensor import SensorModel
 
-#: The numeric operating-point fields a cell may be cut along (those that vary in a dataset); model choices
-#: (strings, switches) are not a place in the operating space.
 #: Training SNRs (None: clean) and noise realisations per noisy level (under ≈ 35 dB the quality gate refuses a
 #: window: too noisy). Each level weighs the same in the fit (:func:`level_weights`), however many draws it has.
 TRAIN_SNR_DB: tuple[float | None, ...] = (None, 70.0, 50.0)
 NOISE_DRAWS = 3
 
+#: The numeric operating-point fields a cell may be cut along (those that vary in a dataset); model choices
+#: (strings, switches) are not a place in the operating space.
 OPERATING_FIELDS = tuple(f.name for f in fields(OperatingPoint) if f.default is None
                          or (isinstance(f.default, int | float) and not isinstance(f.default, bool)))
 
