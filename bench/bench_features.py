@@ -13,7 +13,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as the target says
 
 import numpy as np  # noqa: E402
 
-from monitor.analysis import current_spectrum, demodulated_power_rel, estimate_speed  # noqa: E402
+from monitor.analysis import current_spectrum, estimate_speed  # noqa: E402
 from monitor.features import CurrentFeatures  # noqa: E402
 from monitor.plausibility import plausibility  # noqa: E402
 from monitor.quality import assess  # noqa: E402
@@ -56,7 +56,6 @@ def main() -> None:
     timed = {**{f"features, {label}": (lambda w=w: fe.transform([w])) for label, w in cases.items()},
              "  current_spectrum": lambda: current_spectrum(w),
              "  estimate_speed (power)": lambda: estimate_speed(w, spec),
-             "  demodulated_power_rel": lambda: demodulated_power_rel(spec),
              "  quality gate assess": lambda: assess(w),
              "  plausibility": lambda: plausibility(w)}
     for label, t in interleaved(timed).items():

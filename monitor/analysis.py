@@ -17,10 +17,10 @@ from functools import cached_property
 import numpy as np
 import scipy.fft
 
-from monitor.kernels import TINY, band_medians_db, channel_stats, park_modulus
+from monitor.kernels import TINY, band_medians_db, channel_rows, park_modulus
 from monitor.window import Window
 from sim import motor as mot
-from sim.spectrum import analytic_envelope, hann_bin, hann_power_from_rfft, strongest_line
+from sim.spectrum import analytic_envelope, hann_at, hann_bin, hann_power_from_rfft, strongest_line
 
 #: The fundamental is looked for from 0.5 to 1.5 times the asset's nominal supply frequency.
 SUPPLY_SEARCH = (0.5, 1.5)
@@ -34,26 +34,60 @@ LINE_TO_PHASE = np.array([[1.0, 0.0, -1.0], [-1.0, 1.0, 0.0], [0.0, -1.0, 1.0]])
 
 
 @dataclass(frozen=True)
-class CurrentSpectrum:
-    """Hann spectrum of each phase and their mean power re the fundamental; the fundamental's estimate.
+class WindowRows:
+    """A window's samples as contiguous rows, channels first, and their :func:`monitor.kernels.channel_rows`
+    statistics: what the spectrum and the quality gate read, made once. ``current`` has a spare row after the
+    phases when there are three (the Park modulus goes there, so that one FFT call takes it along)."""
 
-    Arrays are channels first: ``phases`` (k, n) the currents, ``rfft`` their plain spectrum, ``spectrum`` the
-    Hann one (k, n_bins). ``power_rel`` (k, n_bins) is |X|²/A² per phase (A that phase's fundamental amplitude),
-    so 10 log10 gives dB re the fundamental; ``channel_stats`` the phases' :func:`monitor.kernels.channel_stats`
-    (the quality gate's too), whose variances are ``ac_power_a2`` (all but DC).
+    current: np.ndarray
+    current_stats: np.ndarray
+    voltage: np.ndarray | None
+    voltage_stats: np.ndarray | None
+
+    @property
+    def phases(self) -> np.ndarray:
+        """The phase currents' rows (k, n), without the spare row."""
+        return self.current[: self.current_stats.shape[0]]
+
+    @property
+    def finite(self) -> bool:
+        """No NaN or inf in any channel (what a spectrum needs)."""
+        return not (self.current_stats[:, 0].any()
+                    or (self.voltage_stats is not None and self.voltage_stats[:, 0].any()))
+
+
+@dataclass(frozen=True)
+class CurrentSpectrum:
+    """Hann spectrum of each phase and their mean power re the fundamental; the fundamental's estimate; the
+    current's modulus and its spectrum; the window's rows.
+
+    Arrays are channels first: ``phases`` (k, n) the currents, ``rfft`` their plain spectrum (k, n_bins), whose
+    Hann spectrum at a bin :func:`sim.spectrum.hann_at` gives. ``power_rel`` (k, n_bins) is |X|²/A² per phase
+    (A that phase's fundamental amplitude), so 10 log10 gives dB re the fundamental. ``modulus`` (n,) is the
+    current's modulus over time in A: the Park vector's |i_α + j i_β| with three phases (EPVA: the exact
+    amplitude modulation at any modulation frequency), phase a's Hilbert envelope alone (the same below f_s;
+    above f_s it shows the upper sideband alone, Bedrosian); ``demodulated_power_rel`` (1, n_bins) its power
+    spectrum re its mean (AM index m reads 20 log10 m). ``rows`` the window's :class:`WindowRows`
+    (``channel_stats`` the phases' statistics, whose
+    variances are ``ac_power_a2``, all but DC).
     """
 
     f_hz: np.ndarray
     phases: np.ndarray
     rfft: np.ndarray
-    spectrum: np.ndarray
     power_rel: np.ndarray
     fundamental_hz: float
     fundamental_bin: int
     fundamental_a: np.ndarray
-    channel_stats: np.ndarray
+    modulus: np.ndarray
+    demodulated_power_rel: np.ndarray
+    rows: WindowRows
     #: Levels already computed from this spectrum (the gate's noise floor is the features' too).
     memo: dict = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def channel_stats(self) -> np.ndarray:
+        return self.rows.current_stats
 
     @property
     def ac_power_a2(self) -> np.ndarray:
@@ -77,19 +111,46 @@ class CurrentSpectrum:
         return np.array([min(max(round(float(f) / df), 0), top) for f in f_hz], dtype=np.int64)
 
 
-def current_spectrum(window: Window) -> CurrentSpectrum:
-    """Spectrum of the window's current; the fundamental is its strongest line within SUPPLY_SEARCH of the
-    asset's nominal supply frequency (whatever else dominates, e.g. in white noise, is not a supply)."""
-    x = np.ascontiguousarray(window.phases.T)
-    n = x.shape[1]
-    raw = scipy.fft.rfft(x)
-    spec, power_rel = hann_power_from_rfft(raw, n)
+def window_rows(window: Window) -> WindowRows:
+    """:class:`WindowRows` of a window."""
+    k = window.phases.shape[1]
+    current, current_stats = channel_rows(window.current_a, 1 if k == 3 else 0)
+    voltage, voltage_stats = (None, None) if window.voltage_v is None else channel_rows(window.voltage_v)
+    return WindowRows(current, current_stats, voltage, voltage_stats)
+
+
+def current_spectrum(window: Window, rows: WindowRows | None = None) -> CurrentSpectrum:
+    """Spectrum of the window's current (``rows``: its :func:`window_rows`, if made already; finite); the
+    fundamental is its strongest line within SUPPLY_SEARCH of the asset's nominal supply frequency (whatever
+    else dominates, e.g. in white noise, is not a supply).
+
+    With three phases the Park modulus, less its mean, is transformed in the same FFT call as the phases: the
+    FFT runs rows in pairs, so the fourth row costs a tenth of the three, against half of them alone."""
+    rows = window_rows(window) if rows is None else rows
+    if not rows.finite:
+        raise ValueError("the window has non-finite samples: no spectrum (the quality gate says which)")
+    buffer, x = rows.current, rows.phases
+    k, n = x.shape
+    if k == 3:
+        modulus = park_modulus(x)
+        mean = float(modulus.mean())
+        np.subtract(modulus, mean, out=buffer[3])
+    raw = scipy.fft.rfft(buffer)
+    power = hann_power_from_rfft(raw, n)
+    power_rel = power[:k]
+    if k == 3:
+        demodulated = power[3:] / max(mean**2, TINY)
+    else:  # phase a alone: its Hilbert envelope, from its spectrum
+        modulus = analytic_envelope(raw[0], n)
+        mean = float(modulus.mean())
+        demodulated = hann_power_from_rfft(scipy.fft.rfft(modulus - mean), n)[None, :] / max(mean**2, TINY)
     df = window.fs_hz / n
     f_nominal = window.asset.motor.supply_frequency_hz
-    k, f0, amplitude = strongest_line(power_rel, df, SUPPLY_SEARCH[0] * f_nominal, SUPPLY_SEARCH[1] * f_nominal)
+    f_bin, f0, amplitude = strongest_line(power_rel, df, SUPPLY_SEARCH[0] * f_nominal,
+                                          SUPPLY_SEARCH[1] * f_nominal)
     power_rel /= np.maximum(amplitude**2, TINY)[:, None]  # |X|² → re the fundamental, in place
-    return CurrentSpectrum(np.arange(power_rel.shape[1]) * df, x, raw, spec, power_rel, f0, k, amplitude,
-                           channel_stats(x))
+    return CurrentSpectrum(np.arange(power_rel.shape[1]) * df, x, raw[:k], power_rel, f0, f_bin,
+                           amplitude, modulus, demodulated, rows)
 
 
 def median_levels_db(power: np.ndarray, df_hz: float, bands_hz: np.ndarray, *, skip_hz: float = 0.0,
@@ -148,7 +209,7 @@ def estimate_speed(window: Window, spectrum: CurrentSpectrum) -> SpeedEstimate:
     if window.speed_rpm is not None:
         return SpeedEstimate(1.0 - window.speed_rpm / sync_rpm, window.speed_rpm, "speed_input", voltage)
     if phase_v is not None:
-        current = spectrum.spectrum[:, spectrum.fundamental_bin].tolist()
+        current = hann_at(spectrum.rfft, spectrum.phases.shape[1], spectrum.fundamental_bin)
         power = sum(v * i.conjugate() for v, i in zip(phase_v, current, strict=False))  # phase a alone: one term
         impedance = power / max(sum(abs(i) ** 2 for i in current), TINY)
         slip, ratio = mot.slip_from_impedance(motor, impedance)
@@ -159,24 +220,3 @@ def estimate_speed(window: Window, spectrum: CurrentSpectrum) -> SpeedEstimate:
     except mot.UnreachableError as exc:  # below no-load or beyond breakdown: the nearest end of the branch
         slip = mot.slip_for_stator_current(motor, exc.limit, voltage)
     return SpeedEstimate(slip, (1.0 - slip) * sync_rpm, "current", voltage)
-
-
-def demodulated_power_rel(spectrum: CurrentSpectrum) -> np.ndarray:
-    """Power spectrum (1, n_bins) of the current's modulus re its mean (AM index m reads 20 log10 m): with three
-    phases the Park vector's |i_α + j i_β| (EPVA: the exact amplitude modulation at any modulation frequency),
-    with phase a alone its Hilbert envelope (the same below f_s; above f_s it shows the upper sideband alone,
-    Bedrosian)."""
-    modulus = current_modulus(spectrum)
-    mean = float(modulus.mean())
-    _, power = hann_power_from_rfft(scipy.fft.rfft(modulus - mean), modulus.size)
-    power /= max(mean**2, TINY)
-    return power[None, :]
-
-
-def current_modulus(spectrum: CurrentSpectrum) -> np.ndarray:
-    """The current's modulus over time, in A: the Park vector's |i_α + j i_β| with three phases, phase a's
-    Hilbert envelope alone (what :func:`demodulated_power_rel` analyses)."""
-    x = spectrum.phases
-    if x.shape[0] == 3:
-        return park_modulus(x)
-    return analytic_envelope(spectrum.rfft[0], x.shape[1])

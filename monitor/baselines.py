@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.signal import find_peaks
 
-from monitor.analysis import TINY, current_modulus, current_spectrum, demodulated_power_rel, estimate_speed
+from monitor.analysis import TINY, current_spectrum, estimate_speed
 from monitor.classifier import UNKNOWN, WindowFeatures
 from monitor.window import Window
 from sim.regimes import K_CHAOS_MIN, zero_one_test
@@ -29,7 +29,7 @@ def strobed_modulus(window: Window) -> np.ndarray:
     estimated mesh period."""
     spec = current_spectrum(window)
     fm = window.asset.mesh_frequency_hz(estimate_speed(window, spec).speed_rpm)
-    modulus = current_modulus(spec)
+    modulus = spec.modulus
     t = np.arange(modulus.size) / window.fs_hz
     strobe = np.arange(0.0, t[-1], 1.0 / fm)
     return np.interp(strobe, t, modulus)
@@ -55,7 +55,7 @@ def peak_levels(window: Window, features: WindowFeatures) -> np.ndarray:
     fe = features._features
     spec = current_spectrum(window)
     fm = window.asset.mesh_frequency_hz(estimate_speed(window, spec).speed_rpm)
-    db = 10 * np.log10(np.maximum(demodulated_power_rel(spec)[0], TINY))
+    db = 10 * np.log10(np.maximum(spec.demodulated_power_rel[0], TINY))
     lo, hi = int(np.ceil(fe.floor_band_hz[0] / spec.df_hz)), int(2.25 * fm / spec.df_hz)
     peaks, _ = find_peaks(db[lo: hi + 1], distance=max(2, int(np.ceil(fe.search_hz / spec.df_hz))))
     return db[lo + peaks]

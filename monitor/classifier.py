@@ -23,7 +23,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin, TransformerMixin, clone
 from sklearn.pipeline import Pipeline
 
-from monitor.analysis import current_spectrum, estimate_speed
+from monitor.analysis import current_spectrum, estimate_speed, window_rows
 from monitor.features import CurrentFeatures, _ratio_name
 from monitor.plausibility import DEFAULT_PLAUSIBILITY, PlausibilityLimits, plausibility
 from monitor.quality import DEFAULT_LIMITS, QualityLimits, Reason, Verdict, assess
@@ -120,8 +120,9 @@ class WindowFeatures(TransformerMixin, BaseEstimator):
             raise TypeError(f"WindowFeatures takes monitor.window.Window objects, got {type(window).__name__}")
         n = len(self.get_feature_names_out())
         # One spectrum for gate, plausibility and features; the gate refuses what cannot have one first.
-        spectral = window.duration_s >= self.quality_limits.min_duration_s and np.all(np.isfinite(window.phases))
-        spec = current_spectrum(window) if spectral else None
+        rows = window_rows(window)
+        spectral = window.duration_s >= self.quality_limits.min_duration_s and rows.finite
+        spec = current_spectrum(window, rows) if spectral else None
         quality = assess(window, self.quality_limits, spec)
         if not quality.ok:
             return WindowAnalysis(np.full(n, np.nan), quality, Verdict())

@@ -10,7 +10,7 @@ on the motor shaft); a period-n response adds r = k/n, chaos a broadband floor (
 - speed: slip, shaft speed and mesh frequency (:func:`monitor.analysis.estimate_speed`);
 - lines: peak levels in dB re the fundamental at f_s − r·f_mesh (folded if negative) and f_s + r·f_mesh, and in
   the demodulated spectrum at r·f_mesh (dB re the mean modulus: the Park vector's with three phases, phase a's
-  Hilbert envelope alone — see :func:`monitor.analysis.demodulated_power_rel`), r in ``line_ratios``;
+  Hilbert envelope alone — see :class:`monitor.analysis.CurrentSpectrum`), r in ``line_ratios``;
 - floors: median levels (dB re fundamental) over ``floor_band_hz``, around f_s + f_mesh (± ``mesh_band_orders``
   × f_mesh) and in the noise band (fractions ``noise_band`` of Nyquist, where the motor puts nothing), and the
   envelope's over ``floor_band_hz``; bins within ``exclude_hz`` of the fundamental are left out (window leakage);
@@ -49,7 +49,6 @@ from monitor.analysis import (
     CurrentSpectrum,
     SpeedEstimate,
     current_spectrum,
-    demodulated_power_rel,
     estimate_speed,
     median_levels_db,
     noise_floor_db,
@@ -134,7 +133,7 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
         ratios = [float(x) for x in self.line_ratios]  # a few numbers: Python arithmetic (numpy's calls cost more)
         lines = _line_db(spec.power_rel, spec.bins_of([abs(f0 - x * fm) for x in ratios]
                                                       + [f0 + x * fm for x in ratios]), half)
-        env_power = demodulated_power_rel(spec)
+        env_power = spec.demodulated_power_rel
         env_lines = _line_db(env_power, spec.bins_of([x * fm for x in ratios]), half)
 
         lo, hi = self.floor_band_hz

@@ -145,15 +145,24 @@ def incommensurate_line(power: np.ndarray, lo: int, hi: int, df_hz: float, bases
     return level, level - 10.0 * math.log10(max(np.median(power[lo: hi + 1]), TINY))
 
 
-def channel_stats(x: np.ndarray) -> np.ndarray:
-    """Per row (channel): non-finite samples, mean, standard deviation, max, min, and the longest runs of samples
-    at the max and at the min (within 1e-12 of the span) — (rows, 7), the runs being what
-    :func:`clipped_fraction` needs first; a row with a non-finite sample has NaN for all but its count.
+def channel_rows(x: np.ndarray, extra_rows: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Samples ``x`` (n, k), time first as meters and files give them → (rows, stats).
 
-    The extremes are numpy's reductions (vectorised; a compiled loop's running max is several times slower), the
-    rest :func:`_channel_moments`' vectorisable passes."""
-    x = np.ascontiguousarray(x, dtype=float)
-    return _channel_moments(x, x.max(axis=1), x.min(axis=1))
+    ``rows`` (k + extra_rows, n) is C-contiguous, channels first (what the FFTs and the other kernels read), x's
+    channels in the first k rows, the extra rows left for the caller to fill (so that one FFT call can take them
+    along without another copy). ``stats`` (k, 7) per channel: non-finite samples, mean, standard deviation,
+    max, min, and the longest runs of samples at the max and at the min (within 1e-12 of the span), the runs
+    being what :func:`clipped_fraction` needs first; a channel with a non-finite sample has NaN for all but its
+    count.
+
+    The copy and the extremes are numpy's (vectorised; a compiled loop's running max, or one fused with the
+    transposing copy, is several times slower), the rest :func:`_channel_moments`' vectorisable passes."""
+    x = np.asarray(x, dtype=float)
+    x = x.reshape(x.shape[0], -1)
+    rows = np.empty((x.shape[1] + extra_rows, x.shape[0]))
+    channels = rows[: x.shape[1]]
+    np.copyto(channels, x.T)
+    return rows, _channel_moments(channels, channels.max(axis=1), channels.min(axis=1))
 
 
 @_kernel
@@ -168,8 +177,8 @@ def _longest_run(row: np.ndarray, level: float, sign: float) -> int:
 
 @_kernel(fastmath={"reassoc", "contract"})
 def _channel_moments(x: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> np.ndarray:
-    """:func:`channel_stats` given each row's max and min. Reassociated sums (so they vectorise: the moments move
-    by rounding only); no finite-math assumption, so the non-finite count is exact."""
+    """:func:`channel_rows`' statistics of rows ``x`` given each row's max and min. Reassociated sums (so they
+    vectorise: the moments move by rounding only); no finite-math assumption, so the non-finite count is exact."""
     rows, n = x.shape
     out = np.full((rows, 7), np.nan)
     for r in range(rows):
@@ -211,7 +220,7 @@ def park_modulus(x: np.ndarray) -> np.ndarray:
 
 @_kernel
 def clipped_fraction(x: np.ndarray, stats: np.ndarray, f0_hz: float, fs_hz: float) -> np.ndarray:
-    """Per channel (rows of finite samples, ``stats`` their :func:`channel_stats`), the fraction of samples in
+    """Per channel (rows of finite samples, ``stats`` their :func:`channel_rows` statistics), the fraction of samples in
     flat tops: runs at the channel's maximum (or minimum) value longer than a sampled, quantised sinusoid's own
     peak can hold.
 

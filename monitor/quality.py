@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from monitor.analysis import CurrentSpectrum, current_spectrum, noise_floor_db
-from monitor.kernels import channel_stats, clipped_fraction
+from monitor.analysis import CurrentSpectrum, current_spectrum, noise_floor_db, window_rows
+from monitor.kernels import clipped_fraction
 from monitor.window import Window
 
 REASON_CODES = ("non_finite", "too_short", "sample_rate_too_low", "clipped", "dc_only", "no_fundamental",
@@ -80,16 +80,11 @@ DEFAULT_LIMITS = QualityLimits()
 def assess(window: Window, limits: QualityLimits = DEFAULT_LIMITS,
            spectrum: CurrentSpectrum | None = None) -> Verdict:
     """The gate's verdict on one window (``spectrum``: reuse an analysis already made of it)."""
-    # Channels as rows, contiguous (one copy each, which both kernels read), and their statistics (the spectrum
-    # has the current's).
-    if spectrum is None:
-        current = np.ascontiguousarray(window.phases.T)
-        channels, stats = {"current": current}, {"current": channel_stats(current)}
-    else:
-        channels, stats = {"current": spectrum.phases}, {"current": spectrum.channel_stats}
-    if window.voltage_v is not None:
-        channels["voltage"] = np.ascontiguousarray(window.voltage_v.T)
-        stats["voltage"] = channel_stats(channels["voltage"])
+    # Channels as contiguous rows and their statistics, made once (the spectrum has them).
+    rows = window_rows(window) if spectrum is None else spectrum.rows
+    channels, stats = {"current": rows.phases}, {"current": rows.current_stats}
+    if rows.voltage is not None:
+        channels["voltage"], stats["voltage"] = rows.voltage, rows.voltage_stats
     reasons: list[Reason] = []
     for name, st in stats.items():
         bad = int(st[:, 0].sum())
@@ -127,7 +122,7 @@ def assess(window: Window, limits: QualityLimits = DEFAULT_LIMITS,
     if dc or any(r.code == "too_short" for r in reasons):
         return Verdict(tuple(reasons))
 
-    spec = current_spectrum(window) if spectrum is None else spectrum
+    spec = current_spectrum(window, rows) if spectrum is None else spectrum
     share, f0 = spec.fundamental_share, spec.fundamental_hz
     if share < limits.min_fundamental_share:
         reasons.append(Reason("no_fundamental", f"no supply fundamental: the strongest line ({f0:.2f} Hz) "

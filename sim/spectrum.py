@@ -35,36 +35,54 @@ def hann_from_rfft(raw: np.ndarray, n: int) -> np.ndarray:
     """:func:`hann_spectrum` from the plain rfft of n samples: the periodic Hann window is three cosine terms,
     so its spectrum is (X[k] − (X[k−1] + X[k+1])/2)/2, scaled by 2/Σw = 4/n. One FFT then serves both the
     windowed spectrum and the analytic signal (:func:`analytic_envelope`)."""
-    return hann_power_from_rfft(raw, n)[0]
+    return _hann_rows(_rows(raw), n, True)[0].reshape(np.shape(raw))
 
 
-def hann_power_from_rfft(raw: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(:func:`hann_from_rfft`, its power |X|²) in one compiled pass: a window's analysis reads the power, and
-    squaring a complex spectrum in numpy costs as much again as the windowing."""
+def hann_power_from_rfft(raw: np.ndarray, n: int) -> np.ndarray:
+    """|:func:`hann_from_rfft`|² in one compiled pass, without the complex spectrum: a window's analysis reads
+    the power alone (and a line's phasor, :func:`hann_at`), and writing the complex spectrum out as well costs
+    as much again."""
+    return _hann_rows(_rows(raw), n, False)[1].reshape(np.shape(raw))
+
+
+def hann_at(raw: np.ndarray, n: int, k: int) -> list[complex]:
+    """:func:`hann_from_rfft` of each row of ``raw`` at one bin k (1 ≤ k ≤ last − 1), the same bits, in Python
+    arithmetic on the three bins it needs."""
+    scale = 2.0 / n
+    return [complex((x.real - 0.5 * (left.real + right.real)) * scale,
+                    (x.imag - 0.5 * (left.imag + right.imag)) * scale)
+            for left, x, right in np.atleast_2d(raw)[:, k - 1: k + 2].tolist()]
+
+
+def _rows(raw: np.ndarray) -> np.ndarray:
     raw = np.asarray(raw, dtype=complex)
-    spec, power = _hann_rows(np.ascontiguousarray(raw.reshape(-1, raw.shape[-1])), n)
-    return spec.reshape(raw.shape), power.reshape(raw.shape)
+    return np.ascontiguousarray(raw.reshape(-1, raw.shape[-1]))
 
 
 @jit
-def _hann_rows(raw: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Rows of rfft bins → their Hann spectra and powers; beyond the ends the spectrum continues
-    conjugate-symmetric (X[−1] = X*[1]; past the last bin X*[m − 2] for even n, X*[m − 1] for odd n)."""
+def _hann_rows(raw: np.ndarray, n: int, spectrum: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of rfft bins → their Hann spectra (when ``spectrum``; else an empty array) and powers; beyond the
+    ends the spectrum continues conjugate-symmetric (X[−1] = X*[1]; past the last bin X*[m − 2] for even n,
+    X*[m − 1] for odd n)."""
     rows, m = raw.shape
-    out = np.empty_like(raw)
+    out = np.empty_like(raw) if spectrum else np.empty((0, 0), dtype=raw.dtype)
     power = np.empty(raw.shape)
     scale = 2.0 / n
     for r in range(rows):
         x = raw[r]
         last = np.conj(x[m - 2] if n % 2 == 0 else x[m - 1])
-        out[r, 0] = (x[0] - 0.5 * (np.conj(x[1]) + x[1])) * scale
+        first = (x[0] - 0.5 * (np.conj(x[1]) + x[1])) * scale
+        end = (x[m - 1] - 0.5 * (x[m - 2] + last)) * scale
+        power[r, 0] = first.real * first.real + first.imag * first.imag
+        power[r, m - 1] = end.real * end.real + end.imag * end.imag
         for k in range(1, m - 1):  # in real arithmetic: the same bits for finite bins, a third of the time
             re = (x[k].real - 0.5 * (x[k - 1].real + x[k + 1].real)) * scale
             im = (x[k].imag - 0.5 * (x[k - 1].imag + x[k + 1].imag)) * scale
-            out[r, k] = complex(re, im)
-        out[r, m - 1] = (x[m - 1] - 0.5 * (x[m - 2] + last)) * scale
-        for k in range(m):
-            power[r, k] = out[r, k].real * out[r, k].real + out[r, k].imag * out[r, k].imag
+            power[r, k] = re * re + im * im
+            if spectrum:
+                out[r, k] = complex(re, im)
+        if spectrum:
+            out[r, 0], out[r, m - 1] = first, end
     return out, power
 
 

@@ -68,28 +68,35 @@ def longest_run(mask):
     return np.max(np.diff(edges.reshape(-1, 2), axis=1), initial=0)
 
 
-def test_channel_stats_and_park_modulus():
+def test_channel_rows_copy_the_channels_and_give_their_stats():
     x = RNG.normal(2.0, 3.0, (3, 5000))
     x[1, 7] = x[1].max() + 1.0
     x[1, 8] = x[1, 7]
-    st = kernels.channel_stats(x)
+    rows, st = kernels.channel_rows(x.T, extra_rows=1)  # time first, as windows hold them
+    assert rows.shape == (4, 5000) and rows.flags.c_contiguous
+    np.testing.assert_array_equal(rows[:3], x)
     np.testing.assert_allclose(st[:, 1], x.mean(axis=1), rtol=1e-12)
     np.testing.assert_allclose(st[:, 2], x.std(axis=1), rtol=1e-12)
-    assert list(st[:, 0]) == [0, 0, 0] and st[1, 5] == 2 and st[1, 3] == x[1].max()
+    assert list(st[:, 0]) == [0, 0, 0] and st[1, 5] == 2 and st[1, 3] == x[1].max() and st[2, 4] == x[2].min()
     x[1, 100] = x[1, 7]  # a third sample at the max, apart: the longest run stays 2
     x[0, 20:25] = x[0].min()
-    st = kernels.channel_stats(x)
+    _, st = kernels.channel_rows(x.T)
     tol = 1e-12 * (x.max(axis=1) - x.min(axis=1))
     for r in range(3):
         assert st[r, 5] == longest_run(x[r] >= x[r].max() - tol[r])
         assert st[r, 6] == longest_run(x[r] <= x[r].min() + tol[r])
     assert (st[1, 5], st[0, 6]) == (2, 5)
-    np.testing.assert_array_equal(kernels.channel_stats(x.T.copy().T), st)  # a transposed (F-order) view alike
+    np.testing.assert_array_equal(kernels.channel_rows(np.asfortranarray(x.T))[1], st)  # any memory layout alike
     assert st[2, 5] == 1 and st[2, 6] == 1  # one sample at each extreme: a run of one
+    one_rows, one = kernels.channel_rows(x[0])  # one channel, (n,)
+    assert one_rows.shape == (1, 5000) and np.array_equal(one, st[:1])
     x[2, 3] = np.nan
     x[0, 4] = np.inf
-    st = kernels.channel_stats(x)
+    _, st = kernels.channel_rows(x.T)
     assert list(st[:, 0]) == [1, 0, 1] and np.isnan(st[[0, 2], 1:]).all() and np.isfinite(st[1]).all()
+
+
+def test_park_modulus_of_a_balanced_supply_is_its_amplitude():
     t = np.arange(1000) / 1000
     phases = 5.0 * np.cos(2 * np.pi * 50 * t - np.array([[0.0], [2 * np.pi / 3], [-2 * np.pi / 3]]))
     np.testing.assert_allclose(kernels.park_modulus(phases), 5.0, rtol=1e-12)
@@ -101,6 +108,6 @@ def test_clipped_fraction_counts_rails_not_quantised_peaks():
     quantised = np.round(sine / (20.0 / 2**12)) * (20.0 / 2**12)
     railed = np.clip(sine, -9.0, 9.0)
     x = np.stack([sine, quantised, railed])
-    got = kernels.clipped_fraction(x, kernels.channel_stats(x), 50.0, 10000.0)
+    got = kernels.clipped_fraction(x, kernels.channel_rows(x.T)[1], 50.0, 10000.0)
     assert got[0] == 0.0 and got[1] == 0.0
     assert got[2] == pytest.approx(np.mean(np.abs(sine) >= 9.0), abs=2e-3)

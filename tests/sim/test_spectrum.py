@@ -7,6 +7,7 @@ from scipy.signal import get_window, hilbert
 from sim.spectrum import (
     analytic_envelope,
     dominant_line,
+    hann_at,
     hann_bin,
     hann_from_rfft,
     hann_peak,
@@ -23,9 +24,10 @@ def test_hann_spectrum_from_the_plain_rfft_equals_the_windowed_one(n):
     reference = np.fft.rfft(x * w) * 2 / w.sum()
     np.testing.assert_allclose(hann_from_rfft(np.fft.rfft(x), n), reference, atol=1e-14)
     np.testing.assert_allclose(hann_spectrum(x), reference, atol=1e-14)
-    spec, power = hann_power_from_rfft(np.fft.rfft(x), n)
+    spec, power = hann_from_rfft(np.fft.rfft(x), n), hann_power_from_rfft(np.fft.rfft(x), n)
     np.testing.assert_array_equal(power, spec.real**2 + spec.imag**2)  # numpy's |X|², to the last bit
     raw = np.fft.rfft(x)
+    np.testing.assert_array_equal(hann_at(raw, n, 37), spec[:, 37])  # one bin alone: the same bits
     np.testing.assert_array_equal(spec[:, 1:-1], (raw[:, 1:-1] - 0.5 * (raw[:, :-2] + raw[:, 2:])) * (2.0 / n))
     np.testing.assert_allclose(hann_bin(x, 37), reference[:, 37], atol=1e-14)
     np.testing.assert_allclose(analytic_envelope(np.fft.rfft(x), n), np.abs(hilbert(x)), atol=1e-12)
