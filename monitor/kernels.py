@@ -48,27 +48,97 @@ def _peak_bin(row: np.ndarray, centre: int, half: int) -> int:
     return k
 
 
+#: The bit pattern of +inf: a larger one, read as an integer, is a NaN.
+_INF_BITS = 0x7FF0000000000000
+
+#: Sets this small are insertion-sorted rather than bucketed again.
+_SMALL = 16
+
+
+@_kernel
+def _median(buf: np.ndarray, m: int) -> float:
+    """numba's ``np.median(buf[:m])``, bit for bit (NaN for m = 0, the mean (a + b) / 2 of the middle two for an
+    even m), reordering buf[:m]. Non-negative floats order like their bit patterns as integers, and equal ones
+    have equal bits, so a radix selection is exact: bucket the bits over the set's range into ~m/2 buckets, keep
+    the bucket holding the middle rank — a band's ~1500 bins narrow to ~10 in one pass, where quickselect makes
+    several over a copy. A set with a sign bit (a negative value, −0.0) or a NaN doesn't order so: np.median."""
+    if m == 0:
+        return math.nan
+    keys = buf[:m].view(np.int64)
+    lo_key, hi_key, signs = keys[0], keys[0], 0
+    for i in range(m):  # indexed, not iterated: this loop vectorises
+        lo_key, hi_key, signs = min(lo_key, keys[i]), max(hi_key, keys[i]), signs | keys[i]
+    if signs < 0 or hi_key > _INF_BITS:
+        return np.median(buf[:m])
+    rank, n = (m - 1) // 2, m  # the lower middle rank, within keys[:n]
+    pair = m % 2 == 0  # is rank + 1 wanted too, and still within keys[:n]?
+    upper = 0.0  # else rank + 1's value, found above keys[:n]
+    counts = np.empty(1024, np.int32)
+    while n > _SMALL and lo_key < hi_key:
+        buckets = 16
+        while 2 * buckets < n and buckets < counts.size:
+            buckets *= 2
+        shift = 0
+        while (hi_key - lo_key) >> shift >= buckets:
+            shift += 1
+        counts[:buckets] = 0
+        for i in range(n):  # unsigned, so the index needs no wraparound check
+            counts[np.uint64(keys[i] - lo_key) >> np.uint64(shift)] += 1
+        b, below = 0, 0
+        while below + counts[b] <= rank:
+            below += counts[b]
+            b += 1
+        rank -= below
+        edge, width = lo_key + (b << shift), np.uint64(1 << shift)  # bucket b holds edge … edge + width − 1
+        if pair and rank + 1 == counts[b]:  # rank + 1 is the least key above bucket b
+            least = hi_key
+            for i in range(n):
+                if keys[i] - edge >= 1 << shift and keys[i] <= least:
+                    least, upper = keys[i], buf[i]
+            pair = False
+        kept, lo_key, hi_key = 0, hi_key, lo_key
+        for i in range(n):
+            key = keys[i]
+            if np.uint64(key - edge) < width:  # keys below edge wrap to large
+                keys[kept] = key
+                kept += 1
+                lo_key, hi_key = min(lo_key, key), max(hi_key, key)
+        n = kept
+    for i in range(1, n):  # insertion sort; all equal keys (lo_key == hi_key) are sorted already
+        key, j = keys[i], i - 1
+        while j >= 0 and keys[j] > key:
+            keys[j + 1] = keys[j]
+            j -= 1
+        keys[j + 1] = key
+    if m % 2:
+        return buf[rank]
+    return (buf[rank] + (buf[rank + 1] if pair else upper)) / 2
+
+
 @_kernel
 def band_medians_db(power: np.ndarray, lo: np.ndarray, hi: np.ndarray, df_hz: float, skip_hz: float,
                     skip_width_hz: float) -> np.ndarray:
     """Per band j, the mean over rows of 10 log10 of the median of bins lo[j] … hi[j], less those within
     ``skip_width_hz`` of ``skip_hz``; NaN for a band with no bin left. (Several bands in one call: a window's
-    floors are read together.)"""
+    floors are read together.) The skipped bins are one run (k df − skip is monotonic in k), found once a band."""
     out = np.empty(lo.size)
     buf = np.empty(max(power.shape[1], 1))
     for j in range(lo.size):
+        first, last = max(lo[j], 0), min(hi[j], power.shape[1] - 1)
+        cut_lo, cut_hi = last + 1, last  # the bins kept: first … cut_lo − 1 and cut_hi + 1 … last
+        for k in range(first, last + 1):
+            if _skipped(k, df_hz, skip_hz, skip_width_hz):
+                cut_lo, cut_hi = min(cut_lo, k), k
+        below = max(cut_lo - first, 0)
+        m = below + max(last - cut_hi, 0)
+        if m == 0:
+            out[j] = math.nan
+            continue
         total = 0.0
         for r in range(power.shape[0]):
-            m = 0
-            for k in range(max(lo[j], 0), min(hi[j], power.shape[1] - 1) + 1):
-                if _skipped(k, df_hz, skip_hz, skip_width_hz):
-                    continue
-                buf[m] = power[r, k]
-                m += 1
-            if m == 0:
-                total = math.nan
-                break
-            total += 10.0 * math.log10(max(np.median(buf[:m]), TINY))
+            buf[:below] = power[r, first: cut_lo]
+            buf[below: m] = power[r, cut_hi + 1: last + 1]
+            total += 10.0 * math.log10(max(_median(buf, m), TINY))
         out[j] = total / power.shape[0]
     return out
 

@@ -1,5 +1,6 @@
 """The compiled kernels of the window analysis against plain numpy statements of the same quantities."""
 
+import math
 
 import numpy as np
 import pytest
@@ -104,3 +105,105 @@ def test_clipped_fraction_counts_rails_not_quantised_peaks():
     got = kernels.clipped_fraction(x, kernels.channel_stats(x), 50.0, 10000.0)
     assert got[0] == 0.0 and got[1] == 0.0
     assert got[2] == pytest.approx(np.mean(np.abs(sine) >= 9.0), abs=2e-3)
+
+
+def median_reference(values):
+    """The median from sorted values: the middle one, or the mean (a + b) / 2 of the middle two (numba's and
+    numpy's arithmetic both)."""
+    s = np.sort(values)
+    half = s.size // 2
+    return s[half] if s.size % 2 else (s[half - 1] + s[half]) / 2
+
+
+def bits(x):
+    return np.asarray(x, dtype=float).view(np.int64)
+
+
+def random_sets(rng, count):
+    """Non-negative sets as spectra give them: log-spread, ties, zeros, TINY-level values, lines; 1 … 1600 long."""
+    for i in range(count):
+        m = [1, 2, 3, 4][i] if i < 4 else int(rng.integers(1, 1600))
+        kind = i % 6
+        if kind == 0:  # a spectrum's floor relative to the fundamental, with a few lines
+            v = rng.exponential(1.0, m) * np.logspace(rng.uniform(-14, -8), rng.uniform(-8, -3), m)
+            v[rng.integers(0, m, 3)] = 10 ** rng.uniform(-5, 2, 3)
+        elif kind == 1:  # few distinct values: ties, and zeros
+            v = rng.choice([0.0, 1e-30, 3e-12, 3e-12 * (1 + 2**-52), 1.0], m)
+        elif kind == 2:  # TINY-level and denormal values
+            v = rng.exponential(1e-30, m) * rng.choice([1.0, 1e-290], m)
+        elif kind == 3:  # all equal
+            v = np.full(m, rng.choice([0.0, 1e-30, 2.5]))
+        elif kind == 4:  # a narrow cluster beside one huge outlier: bucketed more than once
+            v = 1.0 + rng.integers(0, 50, m) * 2**-52
+            v[0] = 1e300
+        else:
+            v = rng.exponential(1.0, m) ** 8
+        yield v
+
+
+def test_median_is_numbas_bit_for_bit():
+    rng = np.random.default_rng(11)
+    buf = np.empty(1600)
+    for v in random_sets(rng, 600):
+        want = median_reference(v)
+        assert bits(np.median(v)) == bits(want)  # numpy agrees with the sorted reference
+        buf[:v.size] = v
+        assert bits(kernels._median(buf, v.size)) == bits(want), v
+    for v in ([-1.0, 2.0, 0.5, -3.0], [0.0, -0.0, 1.0], [np.inf, 1.0, 2.0], [np.inf, np.inf]):  # np.median's
+        buf[:len(v)] = v
+        assert bits(kernels._median(buf, len(v))) == bits(np.median(v))
+    assert np.isnan(kernels._median(buf, 0))
+
+
+def level_reference(rows_values):
+    """The kernels' arithmetic: the mean of the rows' 10 log10 max(median, TINY), summed in order."""
+    total = 0.0
+    for v in rows_values:
+        total += 10.0 * math.log10(max(median_reference(v), kernels.TINY))
+    return total / len(rows_values)
+
+
+def test_band_medians_bit_for_bit_over_random_bands():
+    rng = np.random.default_rng(12)
+    n = 5001
+    spectra = [rng.exponential(1.0, (3, n)) * np.logspace(-12, -6, n),
+               rng.choice([0.0, 1e-30, 1e-12, 1.0], (2, n)),
+               np.maximum(rng.exponential(1e-31, (1, n)) - 2e-31, 0.0)]
+    for power in spectra:
+        power[:, rng.integers(0, n, 20)] = 10 ** rng.uniform(-5, 0, 20)
+        lo = rng.integers(-5, n, 40)
+        hi = lo + rng.choice([-1, 0, 1, 2, 88, 338, 1500], 40)  # empty, 1- and 2-bin, a window's bands
+        for df, skip, skip_width in ((1.0, 0.0, 0.0), (1.0, 50.0, 25.0), (0.5, 1000.7, 40.0)):
+            got = kernels.band_medians_db(power, lo, hi, df, skip, skip_width)
+            for j, (lo_j, hi_j) in enumerate(zip(lo, hi, strict=True)):
+                k = np.arange(max(lo_j, 0), min(hi_j, n - 1) + 1)
+                k = k[~(np.abs(k * df - skip) < skip_width)]
+                want = level_reference(power[:, k]) if k.size else np.nan
+                assert bits(got[j]) == bits(want) or (np.isnan(want) and np.isnan(got[j])), (lo_j, hi_j, skip)
+
+
+def test_incommensurate_line_bit_for_bit():
+    rng = np.random.default_rng(13)
+    k_all = np.arange(5001)
+    for i in range(60):
+        power = rng.exponential(1.0, 5001) * np.logspace(-10, -7, 5001)
+        if i % 3 == 1:
+            power = rng.choice([0.0, 1e-12, 1.0], 5001)
+        fm, f0 = rng.uniform(300.0, 900.0), rng.uniform(45.0, 65.0)
+        df = rng.choice([1.0, 0.5, 0.3])
+        if i % 4 == 0:  # multiples on bins, and bins exactly half_hz from them
+            fm, f0, df = float(rng.integers(300, 900)) * 4, 50.0, 0.5
+        bases = np.array([fm, fm / 2, fm / 3, fm / 4, f0])
+        half = rng.choice([6.0, 2.0, 0.0, 3 * df, 0.7 * df, fm / 8])
+        lo = int(rng.integers(0, 100))
+        hi = int(rng.integers(lo, 2000)) if i % 10 else lo + int(rng.integers(0, 2))
+        k = k_all[lo: hi + 1]
+        f = k * df
+        kept = np.all(np.abs(f[:, None] / bases - np.rint(f[:, None] / bases)) * bases > half, axis=1)
+        got = kernels.incommensurate_line(power, lo, hi, df, bases, half)
+        if not kept.any():
+            assert got == (-300.0, 0.0)
+            continue
+        level = 10.0 * math.log10(max(power[k[kept]].max(), kernels.TINY))
+        want = level, level - 10.0 * math.log10(max(median_reference(power[lo: hi + 1]), kernels.TINY))
+        assert bits(got).tolist() == bits(want).tolist(), (i, half)
