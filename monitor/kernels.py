@@ -195,24 +195,42 @@ def entropy_flatness(power: np.ndarray, lo: int, hi: int, df_hz: float, skip_hz:
 
 
 @_kernel
+def _near_multiple(f: float, base: float, half_hz: float) -> bool:
+    """Is ``f`` within ``half_hz`` of a multiple of ``base``?"""
+    return abs(f / base - np.rint(f / base)) * base <= half_hz
+
+
+@_kernel
 def incommensurate_line(power: np.ndarray, lo: int, hi: int, df_hz: float, bases_hz: np.ndarray,
                         half_hz: float) -> tuple[float, float]:
     """(level, prominence over the median of bins lo … hi) in dB of the strongest bin lo … hi further than
-    ``half_hz`` from every multiple of each of ``bases_hz``; (−300, 0) when none is."""
+    ``half_hz`` from every multiple of each of ``bases_hz``; (−300, 0) when none is. The test (two divisions)
+    is made only where it may hold, within ``half_hz`` and a bin of each multiple (about half the bins for the
+    five bases of a mesh and the supply, instead of five tests a bin); on every bin for a base whose stretches
+    would overlap or a degenerate one."""
+    near = np.zeros(max(hi - lo + 1, 0), np.bool_)
+    for base in bases_hz:
+        spaced = 2.0 * (half_hz + 2.0 * df_hz) < base < math.inf and df_hz > 0.0  # stretches apart: ≤ one a bin
+        first, last = 0, 0
+        if spaced:
+            first, last = math.floor((lo * df_hz - half_hz) / base), math.ceil((hi * df_hz + half_hz) / base)
+        for n in range(first, last + 1):
+            a, b = lo, hi
+            if spaced:  # a bin's margin, far more than the rounding of the test
+                a = max(lo, math.floor((n * base - half_hz) / df_hz) - 1)
+                b = min(hi, math.ceil((n * base + half_hz) / df_hz) + 1)
+            for k in range(a, b + 1):
+                if not near[k - lo] and _near_multiple(k * df_hz, base, half_hz):
+                    near[k - lo] = True
     best = -1.0
     for k in range(lo, hi + 1):
-        f = k * df_hz
-        keep = True
-        for base in bases_hz:
-            if abs(f / base - np.rint(f / base)) * base <= half_hz:
-                keep = False
-                break
-        if keep:
+        if not near[k - lo]:
             best = max(best, power[k])
     if best < 0.0:
         return -300.0, 0.0
     level = 10.0 * math.log10(max(best, TINY))
-    return level, level - 10.0 * math.log10(max(np.median(power[lo: hi + 1]), TINY))
+    band = power[lo: hi + 1].copy()
+    return level, level - 10.0 * math.log10(max(_median(band, band.size), TINY))
 
 
 def channel_stats(x: np.ndarray) -> np.ndarray:

@@ -194,12 +194,15 @@ def test_incommensurate_line_bit_for_bit():
         if i % 4 == 0:  # multiples on bins, and bins exactly half_hz from them
             fm, f0, df = float(rng.integers(300, 900)) * 4, 50.0, 0.5
         bases = np.array([fm, fm / 2, fm / 3, fm / 4, f0])
+        if i % 7 == 5:  # degenerate bases: every bin tested
+            bases = np.array([fm, np.inf]) if i % 2 else np.array([f0, -30.0])
         half = rng.choice([6.0, 2.0, 0.0, 3 * df, 0.7 * df, fm / 8])
         lo = int(rng.integers(0, 100))
         hi = int(rng.integers(lo, 2000)) if i % 10 else lo + int(rng.integers(0, 2))
         k = k_all[lo: hi + 1]
         f = k * df
-        kept = np.all(np.abs(f[:, None] / bases - np.rint(f[:, None] / bases)) * bases > half, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kept = ~np.any(np.abs(f[:, None] / bases - np.rint(f[:, None] / bases)) * bases <= half, axis=1)
         got = kernels.incommensurate_line(power, lo, hi, df, bases, half)
         if not kept.any():
             assert got == (-300.0, 0.0)
