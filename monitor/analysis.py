@@ -72,7 +72,7 @@ class CurrentSpectrum:
     variances are ``ac_power_a2``, all but DC).
     """
 
-    f_hz: np.ndarray
+    df_hz: float
     phases: np.ndarray
     rfft: np.ndarray
     power_rel: np.ndarray
@@ -94,10 +94,6 @@ class CurrentSpectrum:
         return self.channel_stats[:, 2] ** 2
 
     @cached_property
-    def df_hz(self) -> float:
-        return float(self.f_hz[1] - self.f_hz[0])
-
-    @cached_property
     def fundamental_share(self) -> float:
         """The fundamental's share of the AC power (1 for a pure sinusoid, 8/π² for a square wave, ≈ 0 for noise);
         cached, as the gate and the features both read it."""
@@ -107,7 +103,7 @@ class CurrentSpectrum:
     def bins_of(self, f_hz: Iterable[float]) -> np.ndarray:
         """The nearest bins (int64) of a few frequencies, clipped to the spectrum: Python arithmetic, which on a
         handful of values costs a fraction of numpy's calls."""
-        df, top = self.df_hz, self.f_hz.size - 1
+        df, top = self.df_hz, self.power_rel.shape[1] - 1
         return np.array([min(max(round(float(f) / df), 0), top) for f in f_hz], dtype=np.int64)
 
 
@@ -139,17 +135,18 @@ def current_spectrum(window: Window, rows: WindowRows | None = None) -> CurrentS
     power = hann_power_from_rfft(raw, n)
     power_rel = power[:k]
     if k == 3:
-        demodulated = power[3:] / max(mean**2, TINY)
+        demodulated = power[3:]
     else:  # phase a alone: its Hilbert envelope, from its spectrum
         modulus = analytic_envelope(raw[0], n)
         mean = float(modulus.mean())
-        demodulated = hann_power_from_rfft(scipy.fft.rfft(modulus - mean), n)[None, :] / max(mean**2, TINY)
+        demodulated = hann_power_from_rfft(scipy.fft.rfft(modulus - mean), n)[None, :]
+    demodulated /= max(mean**2, TINY)  # in place, as the fundamental's division below
     df = window.fs_hz / n
     f_nominal = window.asset.motor.supply_frequency_hz
     f_bin, f0, amplitude = strongest_line(power_rel, df, SUPPLY_SEARCH[0] * f_nominal,
                                           SUPPLY_SEARCH[1] * f_nominal)
     power_rel /= np.maximum(amplitude**2, TINY)[:, None]  # |X|² → re the fundamental, in place
-    return CurrentSpectrum(np.arange(power_rel.shape[1]) * df, x, raw[:k], power_rel, f0, f_bin,
+    return CurrentSpectrum(df, x, raw[:k], power_rel, f0, f_bin,
                            amplitude, modulus, demodulated, rows)
 
 
@@ -160,8 +157,12 @@ def median_levels_db(power: np.ndarray, df_hz: float, bands_hz: np.ndarray, *, s
     over the phases (rows): floors, robust to the few lines in a band; NaN for a band holding no bin. (The
     median commutes with the logarithm: only one per row.)"""
     power = np.ascontiguousarray(np.atleast_2d(power), dtype=float)
-    edges = np.rint(np.asarray(bands_hz, dtype=float).reshape(-1, 2) / df_hz).astype(np.int64)
-    return band_medians_db(power, edges[:, 0].copy(), edges[:, 1].copy(), df_hz, skip_hz, skip_width_hz)
+    # Nearest bins in Python arithmetic (a few bands; round() rounds half to even, as np.rint); a band with a
+    # non-finite edge holds no bin.
+    edges = [(round(lo / df_hz), round(hi / df_hz)) if math.isfinite(lo) and math.isfinite(hi) else (1, 0)
+             for lo, hi in np.reshape(bands_hz, (-1, 2)).tolist()]
+    return band_medians_db(power, np.array([e[0] for e in edges], dtype=np.int64),
+                           np.array([e[1] for e in edges], dtype=np.int64), df_hz, skip_hz, skip_width_hz)
 
 
 def median_level_db(power: np.ndarray, df_hz: float, lo_hz: float, hi_hz: float, *, skip_hz: float = 0.0,

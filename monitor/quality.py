@@ -24,8 +24,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from monitor.analysis import CurrentSpectrum, current_spectrum, noise_floor_db, window_rows
 from monitor.kernels import clipped_fraction
 from monitor.window import Window
@@ -80,14 +78,16 @@ DEFAULT_LIMITS = QualityLimits()
 def assess(window: Window, limits: QualityLimits = DEFAULT_LIMITS,
            spectrum: CurrentSpectrum | None = None) -> Verdict:
     """The gate's verdict on one window (``spectrum``: reuse an analysis already made of it)."""
-    # Channels as contiguous rows and their statistics, made once (the spectrum has them).
+    # Channels as contiguous rows and their statistics, made once (the spectrum has them); the statistics as
+    # Python numbers: a few per channel, which numpy's per-call cost would make the gate's largest cost.
     rows = window_rows(window) if spectrum is None else spectrum.rows
-    channels, stats = {"current": rows.phases}, {"current": rows.current_stats}
+    channels = {"current": (rows.phases, rows.current_stats)}
     if rows.voltage is not None:
-        channels["voltage"], stats["voltage"] = rows.voltage, rows.voltage_stats
+        channels["voltage"] = (rows.voltage, rows.voltage_stats)
+    stats = {name: st.tolist() for name, (_, st) in channels.items()}
     reasons: list[Reason] = []
     for name, st in stats.items():
-        bad = int(st[:, 0].sum())
+        bad = int(sum(row[0] for row in st))
         if bad:
             reasons.append(Reason("non_finite", f"{bad} {name} samples are NaN or inf"))
     if reasons:
@@ -106,19 +106,19 @@ def assess(window: Window, limits: QualityLimits = DEFAULT_LIMITS,
                               f"the lines up to f_s + {limits.max_mesh_order:g} f_mesh = {f_needed:.0f} Hz need a "
                               f"sample rate of at least {f_needed / limits.nyquist_fraction * 2:.0f} Hz, got "
                               f"{window.fs_hz:g} Hz"))
-    for name, x in channels.items():
-        clipped = clipped_fraction(x, stats[name], f_nominal, window.fs_hz)
-        if np.any(clipped > limits.max_clipped_fraction):
-            reasons.append(Reason("clipped", f"{name} flat-topped: {np.max(clipped):.2%} of a channel's samples held "
+    for name, (x, st) in channels.items():
+        clipped = max(clipped_fraction(x, st, f_nominal, window.fs_hz).tolist())
+        if clipped > limits.max_clipped_fraction:
+            reasons.append(Reason("clipped", f"{name} flat-topped: {clipped:.2%} of a channel's samples held "
                                              f"at its extreme values (limit {limits.max_clipped_fraction:.2%})"))
     dc = False
     for name, st in stats.items():
-        ac, mean = st[:, 2], np.abs(st[:, 1])
-        flat = (ac < limits.min_ac_rms) | (ac < limits.min_ac_ratio * mean)
-        if np.any(flat):
+        flat = [(ac, abs(mean)) for _, mean, ac, *_ in st
+                if ac < limits.min_ac_rms or ac < limits.min_ac_ratio * abs(mean)]
+        if flat:
             dc = True
-            reasons.append(Reason("dc_only", f"{name} has no AC content: AC RMS {np.min(ac):.3g} against DC "
-                                             f"{mean[np.argmin(ac)]:.3g}"))
+            ac, mean = min(flat)
+            reasons.append(Reason("dc_only", f"{name} has no AC content: AC RMS {ac:.3g} against DC {mean:.3g}"))
     if dc or any(r.code == "too_short" for r in reasons):
         return Verdict(tuple(reasons))
 
