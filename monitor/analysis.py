@@ -63,13 +63,13 @@ class CurrentSpectrum:
 
     Arrays are channels first: ``phases`` (k, n) the currents, ``rfft`` their plain spectrum (k, n_bins), whose
     Hann spectrum at a bin :func:`sim.spectrum.hann_at` gives. ``power_rel`` (k, n_bins) is |X|²/A² per phase
-    (A that phase's fundamental amplitude), so 10 log10 gives dB re the fundamental. ``modulus`` (n,) is the
-    current's modulus over time in A: the Park vector's |i_α + j i_β| with three phases (EPVA: the exact
-    amplitude modulation at any modulation frequency), phase a's Hilbert envelope alone (the same below f_s;
-    above f_s it shows the upper sideband alone, Bedrosian); ``demodulated_power_rel`` (1, n_bins) its power
-    spectrum re its mean (AM index m reads 20 log10 m). ``rows`` the window's :class:`WindowRows`
-    (``channel_stats`` the phases' statistics, whose
-    variances are ``ac_power_a2``, all but DC).
+    (A that phase's fundamental amplitude), so 10 log10 gives dB re the fundamental. ``modulus`` (n,), made on
+    demand (the analysis transforms it in place), is the current's modulus over time in A: the Park vector's
+    |i_α + j i_β| with three phases (EPVA: the exact amplitude modulation at any modulation frequency), phase
+    a's Hilbert envelope alone (the same below f_s; above f_s it shows the upper sideband alone, Bedrosian);
+    ``demodulated_power_rel`` (1, n_bins) its power spectrum re its mean (AM index m reads 20 log10 m).
+    ``rows`` the window's :class:`WindowRows` (``channel_stats`` the phases' statistics, whose variances are
+    ``ac_power_a2``, all but DC).
     """
 
     df_hz: float
@@ -79,11 +79,18 @@ class CurrentSpectrum:
     fundamental_hz: float
     fundamental_bin: int
     fundamental_a: np.ndarray
-    modulus: np.ndarray
     demodulated_power_rel: np.ndarray
     rows: WindowRows
     #: Levels already computed from this spectrum (the gate's noise floor is the features' too).
     memo: dict = field(default_factory=dict, compare=False, repr=False)
+
+    @cached_property
+    def modulus(self) -> np.ndarray:
+        """The current's modulus over time, in A (what ``demodulated_power_rel`` analyses, less its mean)."""
+        x = self.phases
+        if x.shape[0] == 3:
+            return park_modulus(x, np.empty(x.shape[1]))
+        return analytic_envelope(self.rfft[0], x.shape[1])
 
     @property
     def channel_stats(self) -> np.ndarray:
@@ -128,26 +135,27 @@ def current_spectrum(window: Window, rows: WindowRows | None = None) -> CurrentS
     buffer, x = rows.current, rows.phases
     k, n = x.shape
     if k == 3:
-        modulus = park_modulus(x)
+        modulus = buffer[3]
+        park_modulus(x, modulus)
         mean = float(modulus.mean())
-        np.subtract(modulus, mean, out=buffer[3])
+        modulus -= mean
     raw = scipy.fft.rfft(buffer)
-    power = hann_power_from_rfft(raw, n)
-    power_rel = power[:k]
-    if k == 3:
-        demodulated = power[3:]
-    else:  # phase a alone: its Hilbert envelope, from its spectrum
-        modulus = analytic_envelope(raw[0], n)
-        mean = float(modulus.mean())
-        demodulated = hann_power_from_rfft(scipy.fft.rfft(modulus - mean), n)[None, :]
-    demodulated /= max(mean**2, TINY)  # in place, as the fundamental's division below
     df = window.fs_hz / n
-    f_nominal = window.asset.motor.supply_frequency_hz
-    f_bin, f0, amplitude = strongest_line(power_rel, df, SUPPLY_SEARCH[0] * f_nominal,
-                                          SUPPLY_SEARCH[1] * f_nominal)
-    power_rel /= np.maximum(amplitude**2, TINY)[:, None]  # |X|² → re the fundamental, in place
-    return CurrentSpectrum(df, x, raw[:k], power_rel, f0, f_bin,
-                           amplitude, modulus, demodulated, rows)
+    f_lo, f_hi = (f * window.asset.motor.supply_frequency_hz for f in SUPPLY_SEARCH)
+    # The fundamental from the first bins' power alone, then every bin's power re it in one pass (dividing there
+    # is the same bits as dividing afterwards, without another pass over the spectrum).
+    head = hann_power_from_rfft(raw[:k], n, bins=int(f_hi / df) + 2)
+    f_bin, f0, amplitude = strongest_line(head, df, f_lo, f_hi)
+    divisor = np.maximum(amplitude**2, TINY)
+    if k == 3:
+        power = hann_power_from_rfft(raw, n, np.append(divisor, max(mean**2, TINY)))
+        power_rel, demodulated = power[:3], power[3:]
+    else:  # phase a alone: its Hilbert envelope, from its spectrum
+        power_rel = hann_power_from_rfft(raw, n, divisor)
+        envelope = analytic_envelope(raw[0], n)
+        mean = float(envelope.mean())
+        demodulated = hann_power_from_rfft(scipy.fft.rfft(envelope - mean)[None, :], n, np.array([max(mean**2, TINY)]))
+    return CurrentSpectrum(df, x, raw[:k], power_rel, f0, f_bin, amplitude, demodulated, rows)
 
 
 def median_levels_db(power: np.ndarray, df_hz: float, bands_hz: np.ndarray, *, skip_hz: float = 0.0,

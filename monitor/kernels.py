@@ -295,10 +295,10 @@ def _channel_moments(x: np.ndarray, hi: np.ndarray, lo: np.ndarray) -> np.ndarra
 
 
 @_kernel
-def park_modulus(x: np.ndarray) -> np.ndarray:
-    """|i_α + j i_β| of three phase currents (rows a, b, c), amplitude-invariant (2/3) Clarke transform."""
+def park_modulus(x: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """|i_α + j i_β| of three phase currents (rows a, b, c), amplitude-invariant (2/3) Clarke transform, into
+    ``out`` (n,) (a spare row of the array the FFT reads) and returned."""
     n = x.shape[1]
-    out = np.empty(n)
     for i in range(n):
         alpha = x[0, i] - 0.5 * (x[1, i] + x[2, i])
         beta = (x[1, i] - x[2, i]) * (math.sqrt(3.0) / 2.0)

@@ -35,14 +35,22 @@ def hann_from_rfft(raw: np.ndarray, n: int) -> np.ndarray:
     """:func:`hann_spectrum` from the plain rfft of n samples: the periodic Hann window is three cosine terms,
     so its spectrum is (X[k] − (X[k−1] + X[k+1])/2)/2, scaled by 2/Σw = 4/n. One FFT then serves both the
     windowed spectrum and the analytic signal (:func:`analytic_envelope`)."""
-    return _hann_rows(_rows(raw), n, True)[0].reshape(np.shape(raw))
+    rows = _rows(raw)
+    return _hann_rows(rows, n, True, np.ones(rows.shape[0]), rows.shape[1])[0].reshape(np.shape(raw))
 
 
-def hann_power_from_rfft(raw: np.ndarray, n: int) -> np.ndarray:
+def hann_power_from_rfft(raw: np.ndarray, n: int, divisor: np.ndarray | None = None,
+                         bins: int | None = None) -> np.ndarray:
     """|:func:`hann_from_rfft`|² in one compiled pass, without the complex spectrum: a window's analysis reads
     the power alone (and a line's phasor, :func:`hann_at`), and writing the complex spectrum out as well costs
-    as much again."""
-    return _hann_rows(_rows(raw), n, False)[1].reshape(np.shape(raw))
+    as much again. ``divisor`` (one per row): each row's power divided by it in the same pass (the same bits as
+    dividing afterwards, without another pass over the spectrum); ``bins``: the first bins alone (rows of that
+    many; a search for the fundamental needs no more)."""
+    rows = _rows(raw)
+    divisor = np.ones(rows.shape[0]) if divisor is None else np.ascontiguousarray(divisor, dtype=float)
+    stop = rows.shape[1] if bins is None else min(max(int(bins), 0), rows.shape[1])
+    power = _hann_rows(rows, n, False, divisor, stop)[1]
+    return power.reshape(np.shape(raw)) if stop == rows.shape[1] else power.reshape(*np.shape(raw)[:-1], stop)
 
 
 def hann_at(raw: np.ndarray, n: int, k: int) -> list[complex]:
@@ -60,27 +68,31 @@ def _rows(raw: np.ndarray) -> np.ndarray:
 
 
 @jit
-def _hann_rows(raw: np.ndarray, n: int, spectrum: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Rows of rfft bins → their Hann spectra (when ``spectrum``; else an empty array) and powers; beyond the
-    ends the spectrum continues conjugate-symmetric (X[−1] = X*[1]; past the last bin X*[m − 2] for even n,
-    X*[m − 1] for odd n)."""
+def _hann_rows(raw: np.ndarray, n: int, spectrum: bool, divisor: np.ndarray,
+               stop: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of rfft bins → their Hann spectra (when ``spectrum``; else an empty array) and powers, each row's
+    divided by ``divisor``, bins 0 … stop − 1; beyond the ends the spectrum continues conjugate-symmetric
+    (X[−1] = X*[1]; past the last bin X*[m − 2] for even n, X*[m − 1] for odd n)."""
     rows, m = raw.shape
-    out = np.empty_like(raw) if spectrum else np.empty((0, 0), dtype=raw.dtype)
-    power = np.empty(raw.shape)
+    out = np.empty((rows, stop), dtype=raw.dtype) if spectrum else np.empty((0, 0), dtype=raw.dtype)
+    power = np.empty((rows, stop))
     scale = 2.0 / n
     for r in range(rows):
         x = raw[r]
-        last = np.conj(x[m - 2] if n % 2 == 0 else x[m - 1])
+        d = divisor[r]
         first = (x[0] - 0.5 * (np.conj(x[1]) + x[1])) * scale
-        end = (x[m - 1] - 0.5 * (x[m - 2] + last)) * scale
-        power[r, 0] = first.real * first.real + first.imag * first.imag
-        power[r, m - 1] = end.real * end.real + end.imag * end.imag
-        for k in range(1, m - 1):  # in real arithmetic: the same bits for finite bins, a third of the time
+        if stop > 0:
+            power[r, 0] = (first.real * first.real + first.imag * first.imag) / d
+        for k in range(1, min(stop, m - 1)):  # in real arithmetic: the same bits for finite bins, a third of the time
             re = (x[k].real - 0.5 * (x[k - 1].real + x[k + 1].real)) * scale
             im = (x[k].imag - 0.5 * (x[k - 1].imag + x[k + 1].imag)) * scale
-            power[r, k] = re * re + im * im
+            power[r, k] = (re * re + im * im) / d
             if spectrum:
                 out[r, k] = complex(re, im)
+        last = np.conj(x[m - 2] if n % 2 == 0 else x[m - 1])
+        end = (x[m - 1] - 0.5 * (x[m - 2] + last)) * scale
+        if stop == m:
+            power[r, m - 1] = (end.real * end.real + end.imag * end.imag) / d
         if spectrum:
             out[r, 0], out[r, m - 1] = first, end
     return out, power

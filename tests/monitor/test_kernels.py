@@ -100,7 +100,9 @@ def test_channel_rows_copy_the_channels_and_give_their_stats():
 def test_park_modulus_of_a_balanced_supply_is_its_amplitude():
     t = np.arange(1000) / 1000
     phases = 5.0 * np.cos(2 * np.pi * 50 * t - np.array([[0.0], [2 * np.pi / 3], [-2 * np.pi / 3]]))
-    np.testing.assert_allclose(kernels.park_modulus(phases), 5.0, rtol=1e-12)
+    out = np.empty(1000)
+    assert kernels.park_modulus(phases, out) is out
+    np.testing.assert_allclose(out, 5.0, rtol=1e-12)
 
 
 def test_clipped_fraction_counts_rails_not_quantised_peaks():
