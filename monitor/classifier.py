@@ -221,17 +221,18 @@ def _gated(X: np.ndarray) -> np.ndarray:
 
 
 def _proba(estimator: BaseEstimator, X: np.ndarray) -> np.ndarray:
-    """Class probabilities (columns ``estimator.classes_``). A fitted LightGBM model answers through its booster:
-    the same numbers as its ``predict_proba``, without the ~1 ms of parameter and input checks per call, on one
-    thread (OpenMP threads for one window cost 5 ms on a loaded 2-core machine, against 0.15 ms), and one row —
-    serving's case — through the C API's single-row path (:mod:`monitor.booster`)."""
+    """Class probabilities (columns ``estimator.classes_``). A fitted LightGBM model answers through its trees
+    as flat arrays (:mod:`monitor.forest`: the same numbers as its ``predict_proba``, a third of the time of
+    LightGBM's own single-row path after a window's analysis, without its ~1 ms of parameter and input checks
+    per call, on one thread); one it does not cover, through its booster on one thread (OpenMP threads for one
+    window cost 5 ms on a loaded 2-core machine, against 0.15 ms)."""
     booster = getattr(estimator, "booster_", None)
     if booster is None:
         return estimator.predict_proba(X)
-    from monitor.booster import single_row  # lightgbm is imported only where a model uses it
+    from monitor.forest import flat_forest  # lightgbm is imported only where a model uses it
 
-    p = single_row(booster).predict(X[0]) if X.shape[0] == 1 else booster.predict(X, num_threads=1)
-    p = np.reshape(p, (X.shape[0], -1))
+    forest = flat_forest(booster)
+    p = forest.predict(X) if forest is not None else np.reshape(booster.predict(X, num_threads=1), (X.shape[0], -1))
     return np.hstack([1.0 - p, p]) if p.shape[1] == 1 else p
 
 
