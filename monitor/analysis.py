@@ -69,7 +69,7 @@ class CurrentSpectrum:
     a's Hilbert envelope alone (the same below f_s; above f_s it shows the upper sideband alone, Bedrosian);
     ``demodulated_power_rel`` (1, n_bins) its power spectrum re its mean (AM index m reads 20 log10 m).
     ``rows`` the window's :class:`WindowRows` (``channel_stats`` the phases' statistics, whose variances are
-    ``ac_power_a2``, all but DC).
+    their AC powers, all but DC).
     """
 
     df_hz: float
@@ -96,16 +96,12 @@ class CurrentSpectrum:
     def channel_stats(self) -> np.ndarray:
         return self.rows.current_stats
 
-    @property
-    def ac_power_a2(self) -> np.ndarray:
-        return self.channel_stats[:, 2] ** 2
-
     @cached_property
     def fundamental_share(self) -> float:
         """The fundamental's share of the AC power (1 for a pure sinusoid, 8/π² for a square wave, ≈ 0 for noise);
         cached, as the gate and the features both read it."""
-        ac = float(np.sum(self.ac_power_a2))
-        return float(np.sum(self.fundamental_a**2) / 2 / ac) if ac > 0 else 0.0
+        ac = sum(row[2] * row[2] for row in self.channel_stats.tolist())  # a few numbers: Python arithmetic
+        return sum(a * a for a in self.fundamental_a.tolist()) / 2 / ac if ac > 0 else 0.0
 
     def bins_of(self, f_hz: Iterable[float]) -> np.ndarray:
         """The nearest bins (int64) of a few frequencies, clipped to the spectrum: Python arithmetic, which on a

@@ -17,6 +17,7 @@ import hashlib
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -286,8 +287,10 @@ PERIOD_MIN_PROBABILITY = 0.8
 
 def classify_window(model: Pipeline, window: Window) -> Prediction:
     """The single serving entry point: ``model`` (from :func:`make_model`, fitted) on one window."""
-    analysis = model.named_steps["features"].analyse(window)
-    clf: RegimeClassifier = model.named_steps["classifier"]
+    steps = model.named_steps
+    features: WindowFeatures = steps["features"]
+    clf: RegimeClassifier = steps["classifier"]
+    analysis = features.analyse(window)
     row = analysis.features[None, :]
     proba = clf.predict_proba(row)
     label = str(clf.labels(proba)[0])
@@ -308,30 +311,37 @@ def classify_window(model: Pipeline, window: Window) -> Prediction:
     else:
         status = "classified"
         if label == "periodic":
-            period, why = _period(model, analysis.features, row)
+            period, why = _period(clf, features, analysis.features, row)
             reasons = reasons + why
     return Prediction(label, status, probabilities, period, analysis.quality, analysis.plausibility, reasons)
 
 
-def _period(model: Pipeline, features: np.ndarray, row: np.ndarray) -> tuple[int | None, tuple[Reason, ...]]:
+def _period(clf: RegimeClassifier, step: WindowFeatures, features: np.ndarray,
+            row: np.ndarray) -> tuple[int | None, tuple[Reason, ...]]:
     """The period n where its evidence allows: classifier confident, and for n > 1 its f_mesh/n line (the
     stronger side) standing PERIOD_MARGIN_DB above the noise floor."""
-    n, prob = (v[0] for v in model.named_steps["classifier"].predict_period(row))
+    n, prob = (v[0] for v in clf.predict_period(row))
     if n == 0 or prob < PERIOD_MIN_PROBABILITY:
         return None, (Reason("period_uncertain", f"period classifier: n = {n} with probability {prob:.2f}"),)
     if n == 1:
         return 1, ()
-    names = list(model.named_steps["features"].get_feature_names_out())
+    column = _columns(tuple(step.get_feature_names_out()))
     ratio = _ratio_name(1 / n)
-    if f"line_fs-{ratio}fm_db" not in names:
+    if f"line_fs-{ratio}fm_db" not in column:
         return None, (Reason("period_undetectable", f"no line feature at f_mesh/{n}"),)
-    line = max(features[names.index(f"line_fs-{ratio}fm_db")], features[names.index(f"line_fs+{ratio}fm_db")])
-    floor = features[names.index("floor_noise_db")]
+    line = max(features[column[f"line_fs-{ratio}fm_db"]], features[column[f"line_fs+{ratio}fm_db"]])
+    floor = features[column["floor_noise_db"]]
     if line - floor < PERIOD_MARGIN_DB:
         return None, (Reason("period_undetectable", f"the f_s ± f_mesh/{n} line ({line:.1f} dB) stands "
                                                     f"{line - floor:.1f} dB above the noise floor, under "
                                                     f"{PERIOD_MARGIN_DB:g} dB"),)
     return int(n), ()
+
+
+@lru_cache(maxsize=8)
+def _columns(names: tuple[str, ...]) -> dict[str, int]:
+    """Feature name → column (a model's names repeat every window)."""
+    return {name: i for i, name in enumerate(names)}
 
 
 def save_model(model: Pipeline, path: Path) -> None:

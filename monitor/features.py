@@ -195,7 +195,9 @@ def _names(line_ratios: tuple[float, ...], octave_centres_hz: tuple[float, ...])
     return names
 
 
+@lru_cache(maxsize=64)
 def _ratio_name(r: float) -> str:
+    """r as a fraction's text ("1/3"); cached, as serving names a period's line every window (Fraction is slow)."""
     q = Fraction(r).limit_denominator(100)
     return str(q.numerator) if q.denominator == 1 else f"{q.numerator}/{q.denominator}"
 
