@@ -144,19 +144,22 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
         env_floor, env_noise = median_levels_db(env_power, df, [(lo, hi), noise_band])
         octaves = _octave_bands(self.octave_centres_hz, min(f_top, noise_band[0]))
         current_floors = median_levels_db(spec.power_rel, df, [(lo, hi), mesh_band, *octaves], **skip)
-        floors = [*current_floors[:2], noise, env_floor, env_noise]
         shape_lo, shape_hi = spec.bins_of((lo, min(f0 + 2.25 * fm, f_top)))
         entropy, flatness = entropy_flatness(spec.power_rel, int(shape_lo), int(shape_hi), df, f0, self.exclude_hz)
         rms_a = math.sqrt(sum(a * a for a in spec.fundamental_a.tolist()) / spec.fundamental_a.size / 2)
         supply = [f0, f0 - window.asset.motor.supply_frequency_hz, rms_a, spec.fundamental_share,
                   *_harmonics(spec, f_top, self.max_harmonic)]
+        # The row from Python numbers: a few dozen, which numpy's per-call cost would make dearer than the kernels.
         n_r = len(ratios)
-        margins = [floors[0] - noise, floors[1] - noise, floors[3] - env_noise,
-                   *(np.maximum(lines[:n_r], lines[n_r:]) - noise), *(current_floors[2:] - noise)]
+        lines, env_lines, current_floors = lines.tolist(), env_lines.tolist(), current_floors.tolist()
+        floors = [*current_floors[:2], noise, float(env_floor), float(env_noise)]
+        margins = [floors[0] - noise, floors[1] - noise, floors[3] - floors[4],
+                   *(_nan_max(a, b) - noise for a, b in zip(lines[:n_r], lines[n_r:], strict=True)),
+                   *(x - noise for x in current_floors[2:])]
         incommensurate = _incommensurate_line(env_power[0], df, fm, f0, lo, half * df, min(2.25 * fm, f_top),
                                               self.max_denominator)
-        return np.concatenate([supply, [speed.slip, speed.speed_rpm, fm], lines, env_lines, floors,
-                               [entropy, flatness], margins, incommensurate])
+        return np.array([*supply, speed.slip, speed.speed_rpm, fm, *lines, *env_lines, *floors, entropy, flatness,
+                         *margins, *incommensurate], dtype=float)
 
     def _check_params(self) -> None:
         ratios = np.asarray(self.line_ratios, dtype=float)
@@ -212,6 +215,11 @@ def _incommensurate_line(env_power: np.ndarray, df_hz: float, fm_hz: float, f0_h
         return -300.0, 0.0
     bases = np.array([fm_hz / n for n in range(1, max_denominator + 1)] + [f0_hz])
     return incommensurate_line(np.ascontiguousarray(env_power), lo, hi, df_hz, bases, half_hz + 4 * df_hz)
+
+
+def _nan_max(a: float, b: float) -> float:
+    """The larger of two levels, NaN if either is (as np.maximum)."""
+    return a if a != a or a >= b else b
 
 
 def _octave_bands(centres_hz: Sequence[float], top_hz: float) -> list[tuple[float, float]]:
