@@ -311,15 +311,17 @@ def classify_window(model: Pipeline, window: Window) -> Prediction:
     else:
         status = "classified"
         if label == "periodic":
-            period, why = _period(clf, features, analysis.features, row)
+            period, why = reported_period(clf, features, analysis.features, row)
             reasons = reasons + why
     return Prediction(label, status, probabilities, period, analysis.quality, analysis.plausibility, reasons)
 
 
-def _period(clf: RegimeClassifier, step: WindowFeatures, features: np.ndarray,
-            row: np.ndarray) -> tuple[int | None, tuple[Reason, ...]]:
-    """The period n where its evidence allows: classifier confident, and for n > 1 its f_mesh/n line (the
-    stronger side) standing PERIOD_MARGIN_DB above the noise floor."""
+def reported_period(clf: RegimeClassifier, step: WindowFeatures, features: np.ndarray,
+                    row: np.ndarray) -> tuple[int | None, tuple[Reason, ...]]:
+    """The period n serving reports for a window classified periodic (``features`` its row from ``step``, ``row``
+    the same as (1, n_features)), or None with the reason: n where its evidence allows — the period classifier
+    confident, and for n > 1 its f_mesh/n line (the stronger side) standing PERIOD_MARGIN_DB above the noise
+    floor."""
     n, prob = (v[0] for v in clf.predict_period(row))
     if n == 0 or prob < PERIOD_MIN_PROBABILITY:
         return None, (Reason("period_uncertain", f"period classifier: n = {n} with probability {prob:.2f}"),)

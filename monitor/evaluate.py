@@ -5,7 +5,8 @@ test fold of its point. Each fold's model is a clone of the given model's classi
 trained on the other folds' windows at the training SNRs, so nothing here is in-sample; each noisy SNR is
 scored on EVAL_NOISE_DRAWS realisations of the clean windows (the dataset's own first). Reported per SNR:
 macro-F1 and confusion matrices per fold and pooled, coverage (share not ``unknown``) and accuracy on what is
-covered, chaotic-vs-regular F1; the expected calibration error (equal-mass bins, bootstrapped over operating
+covered, chaotic-vs-regular F1; the period n serving reports for the periodic windows it classifies periodic,
+against their true n; the expected calibration error (equal-mass bins, bootstrapped over operating
 points) with a reliability plot; and the detectability table — per class, its distinguishing evidence in the
 clean windows (dB re the fundamental) against the per-bin noise floor at each SNR.
 
@@ -16,6 +17,7 @@ dataset it never saw.
 from __future__ import annotations
 
 import json
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -26,7 +28,7 @@ from sklearn.pipeline import Pipeline
 
 from monitor.analysis import current_spectrum, noise_floor_db
 from monitor.baselines import VisualRule, peak_levels, zero_one_labels
-from monitor.classifier import CLASSES, UNKNOWN, WindowFeatures, split_targets
+from monitor.classifier import CLASSES, UNKNOWN, WindowFeatures, reported_period, split_targets
 from monitor.training import (
     NOISE_DRAWS,
     TRAIN_SNR_DB,
@@ -199,11 +201,14 @@ def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[f
         pred = np.empty(len(s), dtype=object)
         visual = np.empty(len(s), dtype=object)
         peaks = [peak_levels(w, fe) if u else None for w, u in zip(s.windows, usable, strict=True)]
+        reported = np.zeros(len(s), dtype=int)  # the period serving reports (0: none)
         for k in range(k_folds):
             rows = np.flatnonzero(fold == k)
             proba[np.ix_(rows, columns(heads[k].classes_, classes))] = heads[k].predict_proba(X[rows])
             pred[rows] = heads[k].predict(X[rows])
             visual[rows] = rules[k].predict([peaks[i] for i in rows])
+            for i in rows[pred[rows] == "periodic"]:
+                reported[i] = reported_period(heads[k].named_steps["classifier"], fe, X[i], X[i: i + 1])[0] or 0
         zero_one, samples = zero_one_labels(s.windows, usable, seed)
         conf, correct = _confidence(proba, classes, regime)
         floors = np.array([noise_floor_db(current_spectrum(w), w.fs_hz) for w in s.windows])
@@ -217,6 +222,7 @@ def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[f
             "visual_rule": _scores(regime, visual, fold, k_folds),
             "calibration": bootstrap_ece(conf[usable], correct[usable], s.points[usable], n_boot, seed),
             "abstention": _abstention(regime, proba, classes),
+            "period": _period_scores(regime, period, pred, reported),
             "chaos_floor": _chaos_floor(X[:, names.index("floor_band_margin_db")], regime, pred, usable, s.points,
                                         clean_floor),
         }
@@ -231,6 +237,16 @@ def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[f
         report["ece_pooled"] = expected_calibration_error(c, ok)
     report["_reliability"] = reliability
     return report
+
+
+def _period_scores(regime: np.ndarray, period: np.ndarray, predicted: np.ndarray, reported: np.ndarray) -> dict:
+    """Of the periodic windows with a known period n that the classifier calls periodic: how many get a period
+    reported, how many of those are their n, and the counts of (true n, reported n; 0 for none)."""
+    rows = (regime == "periodic") & (period > 0) & (predicted == "periodic")
+    true, got = period[rows], reported[rows]
+    pairs = sorted(Counter(zip(true.tolist(), got.tolist(), strict=True)).items())
+    return {"windows": int(rows.sum()), "reported": int(np.sum(got > 0)), "correct": int(np.sum(got == true)),
+            "pairs": [[t, r, c] for (t, r), c in pairs]}
 
 
 def score(model: Pipeline, data: LabelledWindows, *, eval_snr_db: Sequence[float | None] = EVAL_SNR_DB,
@@ -348,6 +364,15 @@ def markdown(report: dict) -> str:
         lines.append(f"| {name} | " + " | ".join(
             f"cov {a['coverage']:.2f}, acc {a['accuracy_covered']:.3f}, F1 {a['macro_f1']:.3f}, "
             f"c-v-r {a['chaotic_vs_regular_f1']:.3f}" for a in s["abstention"]) + " |")
+    lines += ["", "Period n of the periodic windows classified periodic (true n known): reported when the period "
+                  "classifier gives n with probability ≥ 0.8 and, for n > 1, the f_s ± f_mesh/n line stands 10 dB "
+                  "above the noise floor (what `classify` prints); the counts of true n → reported n (0: none):", "",
+              "| SNR | windows | period reported | correct of reported | true n → reported n: count |",
+              "|---|---|---|---|---|"]
+    for name, s in report["snr"].items():
+        p = s["period"]
+        pairs = ", ".join(f"{t}→{r}: {c}" for t, r, c in p["pairs"]) or "–"
+        lines.append(f"| {name} | {p['windows']} | {p['reported']} | {p['correct']} | {pairs} |")
     lines += ["", "The chaos floor against the noise: `floor_band_margin_db` (20–400 Hz median over the noise band's, "
                   "dB) per class, percentiles 1 / 5 / 50 / 95 / 99, and the chaotic-vs-regular errors with their "
                   "margin and their point's clean chaos floor (dB re the fundamental):", "",

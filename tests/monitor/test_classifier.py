@@ -27,6 +27,7 @@ from monitor.classifier import (
     split_targets,
     target,
 )
+from monitor.evaluate import _period_scores
 from monitor.model_card import model_card, write_card
 from monitor.training import cells, grouped_folds, labelled_from_dataset, level_weights, macro_f1, training_set
 from monitor.window import Window
@@ -281,6 +282,9 @@ def test_train_evaluate_classify_commands(labelled, tmp_path, capsys):
     errors = clean["chaos_floor"]["errors"]
     assert (len(errors) == 0) == (clean["classifier"]["chaotic_vs_regular_f1"] == 1.0)
     assert all(e["true"] != e["predicted"] and "chaotic" in (e["true"], e["predicted"]) for e in errors)
+    period = clean["period"]  # the held-out periods reported for the windows classified periodic
+    assert period["correct"] <= period["reported"] <= period["windows"]
+    assert sum(count for *_, count in period["pairs"]) == period["windows"]
     assert (models / "evaluation" / "reliability.png").stat().st_size > 0
     assert "| clean |" in capsys.readouterr().out
     # score: the fitted model as it is, here on its own training windows (in-sample, so nothing is refitted)
@@ -292,6 +296,15 @@ def test_train_evaluate_classify_commands(labelled, tmp_path, capsys):
     assert scored["clean"]["classifier"]["macro_f1"] == pytest.approx(macro_f1(labelled.at_snr(None).regimes,
                                                                                clean_pred))
     assert sum(map(sum, scored["clean"]["classifier"]["confusion"])) == n
+
+
+def test_period_scores_count_the_reported_and_the_right_periods():
+    regime = np.array(["periodic", "periodic", "periodic", "periodic", "chaotic", "periodic"], dtype=object)
+    period = np.array([1, 2, 2, 0, 0, 4])  # 0: no known period
+    predicted = np.array(["periodic"] * 5 + ["quasi_periodic"], dtype=object)
+    reported = np.array([1, 0, 4, 1, 2, 4])  # 0: none reported
+    assert _period_scores(regime, period, predicted, reported) == {
+        "windows": 3, "reported": 2, "correct": 1, "pairs": [[1, 1, 1], [2, 0, 1], [2, 4, 1]]}
 
 
 def test_training_set_draws_each_noisy_level_anew(labelled):
