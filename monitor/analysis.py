@@ -68,8 +68,9 @@ class CurrentSpectrum:
     |i_α + j i_β| with three phases (EPVA: the exact amplitude modulation at any modulation frequency), phase
     a's Hilbert envelope alone (the same below f_s; above f_s it shows the upper sideband alone, Bedrosian);
     ``demodulated_power_rel`` (1, n_bins) its power spectrum re its mean (AM index m reads 20 log10 m).
-    ``rows`` the window's :class:`WindowRows` (``channel_stats`` the phases' statistics, whose variances are
-    their AC powers, all but DC).
+    ``voltage_phasors`` (3,) the line voltages' Hann spectrum at the fundamental's bin, V peak (None without
+    voltage). ``rows`` the window's :class:`WindowRows` (``channel_stats`` the phases' statistics, whose
+    variances are their AC powers, all but DC).
     """
 
     df_hz: float
@@ -80,6 +81,7 @@ class CurrentSpectrum:
     fundamental_bin: int
     fundamental_a: np.ndarray
     demodulated_power_rel: np.ndarray
+    voltage_phasors: np.ndarray | None
     rows: WindowRows
     #: Levels already computed from this spectrum (the gate's noise floor is the features' too).
     memo: dict = field(default_factory=dict, compare=False, repr=False)
@@ -142,6 +144,9 @@ def current_spectrum(window: Window, rows: WindowRows | None = None) -> CurrentS
     # is the same bits as dividing afterwards, without another pass over the spectrum).
     head = hann_power_from_rfft(raw[:k], n, bins=int(f_hi / df) + 2)
     f_bin, f0, amplitude = strongest_line(head, df, f_lo, f_hi)
+    # The voltage's phasors before the pass over every bin, so that the spectrum the features read next is the
+    # last thing written (reading the voltage afterwards evicted it: ~0.1 ms a window).
+    phasors = None if window.voltage_v is None else hann_bin(window.voltage_v.T, f_bin)
     divisor = np.maximum(amplitude**2, TINY)
     if k == 3:
         power = hann_power_from_rfft(raw, n, np.append(divisor, max(mean**2, TINY)))
@@ -151,7 +156,7 @@ def current_spectrum(window: Window, rows: WindowRows | None = None) -> CurrentS
         envelope = analytic_envelope(raw[0], n)
         mean = float(envelope.mean())
         demodulated = hann_power_from_rfft(scipy.fft.rfft(envelope - mean)[None, :], n, np.array([max(mean**2, TINY)]))
-    return CurrentSpectrum(df, x, raw[:k], power_rel, f0, f_bin, amplitude, demodulated, rows)
+    return CurrentSpectrum(df, x, raw[:k], power_rel, f0, f_bin, amplitude, demodulated, phasors, rows)
 
 
 def median_levels_db(power: np.ndarray, df_hz: float, bands_hz: np.ndarray, *, skip_hz: float = 0.0,
@@ -209,7 +214,7 @@ def estimate_speed(window: Window, spectrum: CurrentSpectrum) -> SpeedEstimate:
         phase_v, voltage = None, motor.rated_voltage_v
     else:
         # Three complex numbers: plain Python arithmetic from here on (numpy's per-call cost dominates).
-        phase_v = (hann_bin(window.voltage_v.T, spectrum.fundamental_bin) @ LINE_TO_PHASE).tolist()
+        phase_v = (spectrum.voltage_phasors @ LINE_TO_PHASE).tolist()
         voltage = sum(abs(v) for v in phase_v) / 3 * math.sqrt(1.5)  # peak phase → RMS line
     if window.speed_rpm is not None:
         return SpeedEstimate(1.0 - window.speed_rpm / sync_rpm, window.speed_rpm, "speed_input", voltage)
