@@ -74,7 +74,6 @@ class CurrentSpectrum:
     """
 
     df_hz: float
-    phases: np.ndarray
     rfft: np.ndarray
     power_rel: np.ndarray
     fundamental_hz: float
@@ -85,6 +84,10 @@ class CurrentSpectrum:
     rows: WindowRows
     #: Levels already computed from this spectrum (the gate's noise floor is the features' too).
     memo: dict = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def phases(self) -> np.ndarray:
+        return self.rows.phases
 
     @cached_property
     def modulus(self) -> np.ndarray:
@@ -104,6 +107,12 @@ class CurrentSpectrum:
         cached, as the gate and the features both read it."""
         ac = sum(row[2] * row[2] for row in self.channel_stats.tolist())  # a few numbers: Python arithmetic
         return sum(a * a for a in self.fundamental_a.tolist()) / 2 / ac if ac > 0 else 0.0
+
+    @cached_property
+    def fundamental_rms_a(self) -> float:
+        """The fundamental's RMS current, the phases' mean power (the features' and the speed estimate's)."""
+        amplitudes = self.fundamental_a.tolist()  # a few numbers: Python arithmetic
+        return math.sqrt(sum(a * a for a in amplitudes) / len(amplitudes) / 2)
 
     def bins_of(self, f_hz: Iterable[float]) -> np.ndarray:
         """The nearest bins (int64) of a few frequencies, clipped to the spectrum: Python arithmetic, which on a
@@ -126,7 +135,7 @@ def current_spectrum(window: Window, rows: WindowRows | None = None) -> CurrentS
     else dominates, e.g. in white noise, is not a supply).
 
     With three phases the Park modulus, less its mean, is transformed in the same FFT call as the phases: the
-    FFT runs rows in pairs, so the fourth row costs a tenth of the three, against half of them alone."""
+    FFT runs rows in pairs, so the fourth row adds under a tenth to the three's time, against half of it alone."""
     rows = window_rows(window) if rows is None else rows
     if not rows.finite:
         raise ValueError("the window has non-finite samples: no spectrum (the quality gate says which)")
@@ -156,7 +165,7 @@ def current_spectrum(window: Window, rows: WindowRows | None = None) -> CurrentS
         envelope = analytic_envelope(raw[0], n)
         mean = float(envelope.mean())
         demodulated = hann_power_from_rfft(scipy.fft.rfft(envelope - mean)[None, :], n, np.array([max(mean**2, TINY)]))
-    return CurrentSpectrum(df, x, raw[:k], power_rel, f0, f_bin, amplitude, demodulated, phasors, rows)
+    return CurrentSpectrum(df, raw[:k], power_rel, f0, f_bin, amplitude, demodulated, phasors, rows)
 
 
 def median_levels_db(power: np.ndarray, df_hz: float, bands_hz: np.ndarray, *, skip_hz: float = 0.0,
@@ -210,7 +219,7 @@ def estimate_speed(window: Window, spectrum: CurrentSpectrum) -> SpeedEstimate:
     # The circuit at the measured frequency, to the mHz: steady mains then reuse the cached breakdown slip.
     motor = mot.at_frequency(window.asset.motor, round(spectrum.fundamental_hz, 3))
     sync_rpm = 60.0 * spectrum.fundamental_hz / motor.pole_pairs
-    if window.voltage_v is None:
+    if spectrum.voltage_phasors is None:
         phase_v, voltage = None, motor.rated_voltage_v
     else:
         # Three complex numbers: plain Python arithmetic from here on (numpy's per-call cost dominates).
@@ -224,9 +233,8 @@ def estimate_speed(window: Window, spectrum: CurrentSpectrum) -> SpeedEstimate:
         impedance = power / max(sum(abs(i) ** 2 for i in current), TINY)
         slip, ratio = mot.slip_from_impedance(motor, impedance)
         return SpeedEstimate(slip, (1.0 - slip) * sync_rpm, "power", voltage, ratio)
-    rms = float(np.sqrt(np.mean(spectrum.fundamental_a**2) / 2))
     try:
-        slip = mot.slip_for_stator_current(motor, rms, voltage)
+        slip = mot.slip_for_stator_current(motor, spectrum.fundamental_rms_a, voltage)
     except mot.UnreachableError as exc:  # below no-load or beyond breakdown: the nearest end of the branch
         slip = mot.slip_for_stator_current(motor, exc.limit, voltage)
     return SpeedEstimate(slip, (1.0 - slip) * sync_rpm, "current", voltage)

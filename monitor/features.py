@@ -146,8 +146,7 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
         current_floors = median_levels_db(spec.power_rel, df, [(lo, hi), mesh_band, *octaves], **skip)
         shape_lo, shape_hi = spec.bins_of((lo, min(f0 + 2.25 * fm, f_top)))
         entropy, flatness = entropy_flatness(spec.power_rel, int(shape_lo), int(shape_hi), df, f0, self.exclude_hz)
-        rms_a = math.sqrt(sum(a * a for a in spec.fundamental_a.tolist()) / spec.fundamental_a.size / 2)
-        supply = [f0, f0 - window.asset.motor.supply_frequency_hz, rms_a, spec.fundamental_share,
+        supply = [f0, f0 - window.asset.motor.supply_frequency_hz, spec.fundamental_rms_a, spec.fundamental_share,
                   *_harmonics(spec, f_top, self.max_harmonic)]
         # The row from Python numbers: a few dozen, which numpy's per-call cost would make dearer than the kernels.
         n_r = len(ratios)

@@ -50,7 +50,7 @@ def hann_power_from_rfft(raw: np.ndarray, n: int, divisor: np.ndarray | None = N
     divisor = np.ones(rows.shape[0]) if divisor is None else np.ascontiguousarray(divisor, dtype=float)
     stop = rows.shape[1] if bins is None else min(max(int(bins), 0), rows.shape[1])
     power = _hann_rows(rows, n, False, divisor, stop)[1]
-    return power.reshape(np.shape(raw)) if stop == rows.shape[1] else power.reshape(*np.shape(raw)[:-1], stop)
+    return power.reshape(*np.shape(raw)[:-1], stop)
 
 
 def hann_at(raw: np.ndarray, n: int, k: int) -> list[complex]:
