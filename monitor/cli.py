@@ -149,9 +149,7 @@ def _add_score(sub) -> None:
 
 
 def _score(args: argparse.Namespace) -> int:
-    import json
-
-    from monitor.evaluate import score, score_markdown
+    from monitor.evaluate import score, score_markdown, write_score
 
     model, card = _load_model(args.model)
     data = _labelled(args.dataset)
@@ -160,12 +158,9 @@ def _score(args: argparse.Namespace) -> int:
         raise ParameterError(f"--dataset {args.dataset}: windows of {w.duration_s:g} s at {w.fs_hz:g} Hz, the model "
                              f"takes {card['window_s']:g} s at {card['sample_rate_hz']:g} Hz")
     report = score(model, data, seed=card.get("seed", 0), n_boot=args.bootstrap)
-    out = args.out or args.model.parent / f"score-{args.dataset.resolve().name}"
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "score.json").write_text(json.dumps(report, indent=1, default=float) + "\n")
-    (out / "score.md").write_text(score_markdown(report))
+    paths = write_score(report, args.out or args.model.parent / f"score-{args.dataset.resolve().name}")
     print(score_markdown(report))
-    print(f"wrote {out / 'score.json'}, {out / 'score.md'}")
+    print("wrote " + ", ".join(str(p) for p in paths))
     return 0
 
 

@@ -398,6 +398,17 @@ def write_report(report: dict, out: Path) -> tuple[Path, Path, Path]:
     out.mkdir(parents=True, exist_ok=True)
     reliability_plot(report["_reliability"], out / "reliability.png")
     public = {k: v for k, v in report.items() if not k.startswith("_")}
-    (out / "evaluation.json").write_text(json.dumps(public, indent=1, default=float) + "\n")
-    (out / "evaluation.md").write_text(markdown(report))
-    return out / "evaluation.json", out / "evaluation.md", out / "reliability.png"
+    return (*_write_tables(out, "evaluation", public, markdown(report)), out / "reliability.png")
+
+
+def write_score(report: dict, out: Path) -> tuple[Path, Path]:
+    """score.json and score.md (:func:`score`'s) in ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    return _write_tables(out, "score", report, score_markdown(report))
+
+
+def _write_tables(out: Path, stem: str, report: dict, text: str) -> tuple[Path, Path]:
+    """A report as ``stem``.json and its markdown as ``stem``.md."""
+    (out / f"{stem}.json").write_text(json.dumps(report, indent=1, default=float) + "\n")
+    (out / f"{stem}.md").write_text(text)
+    return out / f"{stem}.json", out / f"{stem}.md"
