@@ -22,9 +22,11 @@ import scipy.fft  # noqa: E402
 from monitor.analysis import current_spectrum, estimate_speed  # noqa: E402
 from monitor.classifier import classify_window, load_model  # noqa: E402
 from monitor.features import CurrentFeatures  # noqa: E402
+from monitor.models import DEFAULT_MODEL  # noqa: E402
 from monitor.plausibility import plausibility  # noqa: E402
 from monitor.quality import assess  # noqa: E402
-from monitor.window import Asset, Window  # noqa: E402
+from monitor.window import Window  # noqa: E402
+from sim.asset import Asset  # noqa: E402
 from sim.params import OperatingPoint  # noqa: E402
 from sim.sensor import SensorModel  # noqa: E402
 from sim.simulate import SolverOptions, simulate  # noqa: E402
@@ -75,4 +77,4 @@ def main(model_path: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1] if len(sys.argv) > 1 else "models/default.skops"))
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else DEFAULT_MODEL)

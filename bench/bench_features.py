@@ -17,7 +17,8 @@ from monitor.analysis import current_spectrum, estimate_speed  # noqa: E402
 from monitor.features import CurrentFeatures  # noqa: E402
 from monitor.plausibility import plausibility  # noqa: E402
 from monitor.quality import assess  # noqa: E402
-from monitor.window import Asset, Window  # noqa: E402
+from monitor.window import Window  # noqa: E402
+from sim.asset import Asset  # noqa: E402
 from sim.params import OperatingPoint  # noqa: E402
 from sim.sensor import SensorModel  # noqa: E402
 from sim.simulate import SolverOptions, simulate  # noqa: E402

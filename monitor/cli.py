@@ -1,5 +1,6 @@
-"""The classifier's ``epg`` commands: ``train``, ``evaluate``, ``classify`` (registered by :mod:`sim.cli`, which
-owns the parser, the exit codes and the error reporting: a :class:`sim.params.ParameterError` is exit 2)."""
+"""The classifier's ``epg`` commands: ``train``, ``evaluate``, ``score``, ``classify`` (registered by
+:mod:`epg.cli`, which owns the parser, the exit codes and the error reporting: a
+:class:`sim.params.ParameterError` is exit 2)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import argparse
 import time
 from pathlib import Path
 
+from monitor.models import DEFAULT_MODEL
 from sim.params import ParameterError
 from sim.presets import PRESETS
 
@@ -117,7 +119,8 @@ def _add_evaluate(sub) -> None:
 def _scoring_args(p: argparse.ArgumentParser, out_help: str) -> None:
     """The arguments ``evaluate`` and ``score`` share: a dataset, a model, an output folder, bootstrap draws."""
     p.add_argument("--dataset", type=Path, required=True)
-    p.add_argument("--model", type=Path, required=True, help="model file (.skops, its .card.json beside it)")
+    p.add_argument("--model", type=Path, default=DEFAULT_MODEL,
+                   help="model file (.skops, its .card.json beside it; the shipped default model)")
     p.add_argument("--out", type=Path, help=out_help)
     p.add_argument("--bootstrap", type=int, default=200, help="bootstrap draws over operating points (200)")
 
@@ -170,7 +173,8 @@ def _add_classify(sub) -> None:
                                    "where the evidence allows, and the quality verdict of a recording (.npy, .csv, "
                                    ".wav: 1, 3 or 6 columns; or an epg simulate run folder).")
     p.add_argument("window", type=Path, help="recording file or run folder")
-    p.add_argument("--model", type=Path, required=True, help="model file (.skops, its .card.json beside it)")
+    p.add_argument("--model", type=Path, default=DEFAULT_MODEL,
+                   help="model file (.skops, its .card.json beside it; the shipped default model)")
     p.add_argument("--fs", type=float, metavar="HZ", help="sample rate, if the file does not say")
     p.add_argument("--preset", choices=sorted(PRESETS), help="take the asset from this preset (default: the card's)")
     p.add_argument("--json", action="store_true", help="print JSON")
@@ -182,14 +186,13 @@ def _classify(args: argparse.Namespace) -> int:
 
     from monitor.classifier import classify_window
     from monitor.recording import model_window, read_signals
-    from monitor.training import asset_from_dict
-    from monitor.window import Asset
+    from sim.asset import Asset
     from sim.presets import get_preset
 
     if args.fs is not None and not args.fs > 0:
         raise ParameterError(f"--fs must be a positive sample rate, got {args.fs}")
     model, card = _load_model(args.model)
-    asset = Asset.from_preset(get_preset(args.preset)) if args.preset else asset_from_dict(card["asset"])
+    asset = Asset.from_preset(get_preset(args.preset)) if args.preset else Asset.from_dict(card["asset"])
     try:
         current, voltage, fs = read_signals(args.window, args.fs)
         window = model_window(current, voltage, fs, asset, card["sample_rate_hz"], card["window_s"])

@@ -11,8 +11,7 @@ from pathlib import Path
 from sklearn.pipeline import Pipeline
 
 from monitor.classifier import CLASSES, UNKNOWN, model_hash
-from monitor.training import asset_to_dict
-from monitor.window import Asset
+from sim.asset import Asset
 
 LIBRARIES = ("numpy", "scipy", "scikit-learn", "lightgbm", "skops", "numba")
 
@@ -49,7 +48,7 @@ def model_card(model: Pipeline, *, asset: Asset, fs_hz: float, window_s: float, 
         "features": [str(n) for n in model.named_steps["features"].get_feature_names_out()],
         "sample_rate_hz": fs_hz,
         "window_s": window_s,
-        "asset": asset_to_dict(asset),
+        "asset": asset.to_dict(),
         "dataset": dataset,
         "dataset_hash": dataset_hash,
         "seed": seed,

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from monitor.window import Asset, Window
+from monitor.window import Window
+from sim.asset import Asset
 from sim.sensor import decimate, edge_samples
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -24,8 +24,8 @@ from sklearn.model_selection import StratifiedGroupKFold
 from sklearn.pipeline import Pipeline
 
 from monitor.classifier import CLASSES, UNKNOWN, split_targets, target
-from monitor.window import Asset, Window
-from sim.params import MotorParams, OperatingPoint
+from monitor.window import Window
+from sim.params import OperatingPoint
 from sim.sensor import SensorModel
 
 #: Training SNRs (None: clean) and noise realisations per noisy level (under ≈ 35 dB the quality gate refuses a
@@ -222,15 +222,6 @@ def _snr_names(levels: Sequence[float | None]) -> list[str | float]:
 
 # --- the dataset contract ---------------------------------------------------------------------------------------
 
-def asset_from_dict(d: dict) -> Asset:
-    return Asset(MotorParams(**d["motor"]), int(d["sun_teeth"]), int(d["planet_teeth"]), int(d["ring_teeth"]),
-                 int(d["planets"]))
-
-
-def asset_to_dict(asset: Asset) -> dict:
-    return asdict(asset)
-
-
 def dataset_hash(ds) -> str:
     """SHA-256 over a dataset's description, manifest and signal arrays (their values, not their files' bytes)."""
     digest = hashlib.sha256()
@@ -240,6 +231,13 @@ def dataset_hash(ds) -> str:
         digest.update(name.encode())
         digest.update(np.ascontiguousarray(getattr(ds, name)[...]).tobytes())
     return digest.hexdigest()
+
+
+def dataset_windows(ds, rows: Sequence[int] | np.ndarray) -> list[Window]:
+    """The :class:`monitor.window.Window` of each manifest row (positions, or a boolean mask such as
+    ``ds.trainable``) of a :class:`sim.dataset.Dataset`."""
+    rows = np.asarray(rows)
+    return [Window(*ds.signals(int(i)), ds.asset) for i in (np.flatnonzero(rows) if rows.dtype == bool else rows)]
 
 
 def labelled_from_dataset(path: Path) -> LabelledWindows:
@@ -253,5 +251,5 @@ def labelled_from_dataset(path: Path) -> LabelledWindows:
     targets = np.array([target(r, None if not np.isfinite(p) else int(p))
                         for r, p in zip(m["regime"], periods, strict=True)], dtype=object)
     operating = {f: m[f].to_numpy(dtype=float, na_value=np.nan) for f in OPERATING_FIELDS if f in m.columns}
-    return LabelledWindows(ds.windows(rows), targets, m["point_id"].astype(str).to_numpy(dtype=object),
+    return LabelledWindows(dataset_windows(ds, rows), targets, m["point_id"].astype(str).to_numpy(dtype=object),
                            m["snr_db"].to_numpy(dtype=float, na_value=np.nan), operating, dataset_hash(ds))

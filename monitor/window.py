@@ -1,7 +1,7 @@
 """The one window representation that simulation, the REST service and CAN ingestion all build.
 
 A :class:`Window` is what the meters give over one stretch of time — stator currents, optionally the line
-voltages and a speed reading — plus the :class:`Asset` it came from (what a nameplate and a gearbox drawing
+voltages and a speed reading — plus the :class:`sim.asset.Asset` it came from (what a nameplate and a gearbox drawing
 say). It checks shapes and types only: whether the data are usable (finite, long enough, unclipped …) is the
 quality gate's question (:mod:`monitor.quality`), answered with reasons rather than exceptions.
 """
@@ -13,39 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.params import MotorParams, Preset
-
-
-@dataclass(frozen=True)
-class Asset:
-    """Motor T-circuit/nameplate data (pole pairs, rated voltage, nominal supply frequency) and the star gear's
-    tooth counts. Carrier fixed, sun on the motor shaft: the mesh frequency is ``sun_teeth`` × shaft speed."""
-
-    motor: MotorParams
-    sun_teeth: int
-    planet_teeth: int
-    ring_teeth: int
-    planets: int
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.motor, MotorParams):
-            raise ValueError(f"Asset.motor must be a sim.params.MotorParams, got {type(self.motor).__name__}")
-        for name in ("sun_teeth", "planet_teeth", "ring_teeth", "planets"):
-            value = getattr(self, name)
-            if not isinstance(value, int | np.integer) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"Asset.{name} must be a positive integer, got {value!r}")
-
-    @classmethod
-    def from_preset(cls, preset: Preset) -> Asset:
-        g = preset.gear
-        return cls(preset.motor, g.sun_teeth, g.planet_teeth, g.ring_teeth, g.planets)
-
-    def mesh_frequency_hz(self, speed_rpm: float) -> float:
-        return self.sun_teeth * speed_rpm / 60.0
-
-    @property
-    def synchronous_speed_rpm(self) -> float:
-        return 60.0 * self.motor.supply_frequency_hz / self.motor.pole_pairs
+from sim.asset import Asset
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,7 +44,7 @@ class Window:
             raise ValueError(f"Window.fs_hz must be a positive finite number, got {self.fs_hz!r}")
         object.__setattr__(self, "fs_hz", float(self.fs_hz))
         if not isinstance(self.asset, Asset):
-            raise ValueError(f"Window.asset must be a monitor.window.Asset, got {type(self.asset).__name__}")
+            raise ValueError(f"Window.asset must be a sim.asset.Asset, got {type(self.asset).__name__}")
         if self.speed_rpm is not None and not _positive_finite(self.speed_rpm):
             raise ValueError(f"Window.speed_rpm must be None or a positive finite number, got {self.speed_rpm!r}")
 

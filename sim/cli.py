@@ -1,25 +1,20 @@
-"""The ``epg`` command line. Exit codes: 0 done, 2 bad arguments or parameters, 3 solver failure (data kept).
+"""The simulator's ``epg`` commands: simulate, bifurcate, regime-map, dataset, compare-paper, calibrate, wear.
 
-The simulator's commands live here; the classifier's (train, evaluate, classify) in :mod:`monitor.cli`."""
+Registered by :mod:`epg.cli`, which owns the parser, the exit codes and the error reporting: a
+:class:`sim.params.ParameterError` is exit 2, a :class:`sim.simulate.SolverFailure` exit 3 (data kept)."""
 
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 import time
 from dataclasses import asdict, fields
 from pathlib import Path
 
 import numpy as np
 
-from monitor.cli import add_commands as add_monitor_commands
 from sim.params import OperatingPoint, ParameterError
 from sim.presets import DEFAULT_PRESET, PRESETS
-
-EXIT_USAGE = 2
-EXIT_SOLVER = 3
 
 # CLI flag -> OperatingPoint field. Defaults come from OperatingPoint (the paper's baseline) or --config.
 _OP_FLAGS = {
@@ -118,7 +113,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from sim.records import inputs_dict, load_inputs, write_run
-    from sim.simulate import SolverOptions, simulate, summary
+    from sim.simulate import SolverFailure, SolverOptions, simulate, summary
 
     base = load_inputs(args.config) if args.config else {}
     op = _op_from_args(args, base.get("operating_point", asdict(OperatingPoint())))
@@ -157,9 +152,8 @@ def _simulate(args: argparse.Namespace) -> int:
     for e in result.events:
         print(f"event: {e['kind']}: {e.get('detail', '')}", file=sys.stderr)
     if result.stats["status"] not in ("ok", "stalled"):
-        print(f"epg: solver failure at t = {result.stats['t_end_s']:.4g} s: {result.stats['status']}; "
-              f"partial data written", file=sys.stderr)
-        return EXIT_SOLVER
+        raise SolverFailure(f"solver failure at t = {result.stats['t_end_s']:.4g} s: {result.stats['status']}; "
+                            f"partial data written to {args.out}/")
     return 0
 
 
@@ -459,10 +453,8 @@ def _wear(args: argparse.Namespace) -> int:
     return 0
 
 
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="epg", description="Regime monitoring of motor-driven planetary gearboxes.")
-    sub = parser.add_subparsers(dest="command", required=True)
+def add_commands(sub) -> None:
+    """Register the simulator's subcommands on ``sub`` (an argparse subparsers action)."""
     _add_simulate(sub)
     _add_bifurcate(sub)
     _add_regime_map(sub)
@@ -470,31 +462,3 @@ def build_parser() -> argparse.ArgumentParser:
     _add_compare_paper(sub)
     _add_calibrate(sub)
     _add_wear(sub)
-    add_monitor_commands(sub)
-    return parser
-
-
-def _terminate(signum, frame) -> None:
-    raise KeyboardInterrupt  # SIGTERM ends a run like Ctrl-C: workers stopped, finished work kept
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
-    try:
-        return args.func(args)
-    except ParameterError as exc:
-        print(f"epg {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("epg: interrupted; finished work is kept, rerun the same command to resume", file=sys.stderr)
-        return 130
-    finally:
-        if main_thread:
-            signal.signal(signal.SIGTERM, previous)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -4,7 +4,7 @@
 :func:`sim.labels.label_run` and cuts its record into sensor windows (:class:`sim.sensor.SensorModel`) at each
 SNR. Layout of ``DIR`` (a contract: columns and arrays may be added, none renamed or removed):
 
-- ``dataset.json``: the generation config, the preset (name, version, sha256), the :class:`monitor.window.Asset`
+- ``dataset.json``: the generation config, the preset (name, version, sha256), the :class:`sim.asset.Asset`
   fields, the environment (git revision, library versions) and, once complete, the class counts;
 - ``points/<point_id>.json`` (+ ``.npz``, float32 windows): one file pair per finished point, each written
   atomically (temp file + rename, the ``.npz`` first, so a ``.json`` means the point is done). A rerun of the
@@ -29,7 +29,7 @@ import shutil
 import tempfile
 import time
 from collections import Counter
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, fields, replace
 from multiprocessing import get_context
@@ -38,9 +38,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from monitor.window import Asset, Window
+from sim.asset import Asset
 from sim.labels import LABEL_SOLVER, LabelOptions, label_run
-from sim.params import MotorParams, OperatingPoint, ParameterError
+from sim.params import OperatingPoint, ParameterError
 from sim.presets import get_preset
 from sim.records import atomic_write, environment
 from sim.sensor import SensorModel, edge_samples
@@ -356,7 +356,7 @@ def _description(config: DatasetConfig, counts: dict | None) -> dict:
     asset = Asset.from_preset(preset)
     return {"format": FORMAT, "config": config.to_dict(),
             "preset": {"name": preset.name, "version": preset.version, "sha256": preset.sha256},
-            "asset": {**{f.name: getattr(asset, f.name) for f in fields(Asset)}, "motor": asdict(asset.motor)},
+            "asset": asset.to_dict(),
             "environment": environment(LIBRARIES), "counts": counts}
 
 
@@ -489,25 +489,20 @@ class Dataset:
         """Rows labelled periodic, quasi-periodic or chaotic (uncertain and failed points are left out)."""
         return self.manifest["trainable"].to_numpy(dtype=bool)
 
-    def window(self, i: int) -> Window:
-        """The :class:`monitor.window.Window` of manifest row ``i`` (by position)."""
+    def signals(self, i: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """Manifest row ``i`` (by position): current (n, 3) A, line voltages (n, 3) V, sample rate Hz."""
         row = self.manifest.iloc[i]
         if pd.isna(row["array_index"]):
             raise ValueError(f"manifest row {i} ({row['window_id']}) has no signals: the point failed "
                              f"({row['reasons']})")
         k = int(row["array_index"])
-        return Window(self.current_a[k], self.voltage_v[k], float(row["fs_hz"]), self.asset)
+        return self.current_a[k], self.voltage_v[k], float(row["fs_hz"])
 
     def operating_point(self, i: int) -> OperatingPoint:
         """The operating point of manifest row ``i`` (to rerun or inspect it)."""
         row = self.manifest.iloc[i]
         cast = {"str": str, "bool": bool, "float64": lambda v: None if pd.isna(v) else float(v)}
         return OperatingPoint(**{f.name: cast[_dtype_of(f.default)](row[f.name]) for f in fields(OperatingPoint)})
-
-    def windows(self, rows: Iterable[int] | np.ndarray) -> list[Window]:
-        """Windows of several rows: positions, or a boolean mask over the manifest (e.g. ``trainable``)."""
-        rows = np.asarray(rows)
-        return [self.window(int(i)) for i in (np.flatnonzero(rows) if rows.dtype == bool else rows)]
 
 
 def open_dataset(path: Path | str) -> Dataset:
@@ -526,9 +521,7 @@ def open_dataset(path: Path | str) -> Dataset:
     if current.shape[0] != manifest["array_index"].notna().sum() or voltage.shape != current.shape:
         raise ValueError(f"{path}: {SIGNALS} holds {current.shape[0]} windows, the manifest "
                          f"{manifest['array_index'].notna().sum()}")
-    a = description["asset"]
-    asset = Asset(MotorParams(**a["motor"]), a["sun_teeth"], a["planet_teeth"], a["ring_teeth"], a["planets"])
-    return Dataset(path, description, manifest, asset, current, voltage)
+    return Dataset(path, description, manifest, Asset.from_dict(description["asset"]), current, voltage)
 
 
 def parse_ranges(text: str | None) -> dict[str, tuple[float, float]]:

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from synthetic import PAPER, motor_signals
 
-from monitor.window import Asset, Window
+from monitor.window import Window
+from sim.asset import Asset
 from sim.params import OperatingPoint
 from sim.sensor import SensorModel
 from sim.simulate import SolverOptions, simulate

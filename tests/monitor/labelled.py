@@ -12,7 +12,8 @@ import numpy as np
 
 from monitor.classifier import split_targets, target
 from monitor.training import OPERATING_FIELDS, LabelledWindows
-from monitor.window import Asset, Window
+from monitor.window import Window
+from sim.asset import Asset
 from sim.labels import LabelOptions, label_run
 from sim.params import OperatingPoint
 from sim.presets import get_preset

@@ -13,6 +13,7 @@ from lightgbm import LGBMClassifier
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.ensemble import HistGradientBoostingClassifier
 
+from epg.cli import main
 from monitor.classifier import (
     CLASSES,
     TRUSTED_TYPES,
@@ -29,9 +30,17 @@ from monitor.classifier import (
 )
 from monitor.evaluate import _period_scores
 from monitor.model_card import model_card, write_card
-from monitor.training import cells, grouped_folds, labelled_from_dataset, level_weights, macro_f1, training_set
+from monitor.training import (
+    cells,
+    dataset_windows,
+    grouped_folds,
+    labelled_from_dataset,
+    level_weights,
+    macro_f1,
+    training_set,
+)
 from monitor.window import Window
-from sim.cli import main
+from sim.dataset import open_dataset
 from sim.params import OperatingPoint
 
 #: Two points per regime (what label_run calls them on short records, paper preset): chaos and period-2 in the
@@ -259,6 +268,10 @@ def test_dataset_reader(labelled, tmp_path):
     assert list(back.targets) == list(labelled.targets) and list(back.points) == list(labelled.points)
     assert np.allclose(back.windows[3].current_a, labelled.windows[3].current_a, rtol=1e-6)
     assert back.windows[3].asset == labelled.windows[3].asset and len(back.source_hash) == 64
+    ds = open_dataset(tmp_path / "ds")
+    by_mask = dataset_windows(ds, ds.trainable)
+    assert len(by_mask) == len(labelled.windows) and len(dataset_windows(ds, [0, 2])) == 2
+    np.testing.assert_array_equal(dataset_windows(ds, [2])[0].voltage_v, by_mask[2].voltage_v)
     assert main(["train", "--dataset", str(tmp_path / "nothing"), "--out", str(tmp_path)]) == 2
 
 

@@ -1,10 +1,9 @@
-"""Window and Asset: the one representation every ingestion path builds, with errors that say what is wrong."""
+"""Window: the one representation every ingestion path builds, with errors that say what is wrong."""
 
 import numpy as np
 import pytest
 
-from monitor.window import Asset, Window
-from sim.params import MotorParams
+from monitor.window import Window
 
 
 def test_window_accepts_three_phases_or_phase_a_and_reports_its_shape(asset):
@@ -25,7 +24,7 @@ def test_window_accepts_three_phases_or_phase_a_and_reports_its_shape(asset):
     ({"fs_hz": 0.0}, "fs_hz must be a positive finite number"),
     ({"fs_hz": float("inf")}, "fs_hz must be a positive finite number"),
     ({"fs_hz": "10k"}, "fs_hz must be a positive finite number"),
-    ({"asset": "paper"}, "asset must be a monitor.window.Asset"),
+    ({"asset": "paper"}, "asset must be a sim.asset.Asset"),
     ({"speed_rpm": -5.0}, "speed_rpm must be None or a positive finite number"),
 ])
 def test_window_errors_name_the_field(asset, kwargs, message):
@@ -33,14 +32,3 @@ def test_window_errors_name_the_field(asset, kwargs, message):
     with pytest.raises(ValueError, match=message):
         Window(**args)
 
-
-def test_asset_from_preset_and_mesh_frequency(asset):
-    assert (asset.sun_teeth, asset.planet_teeth, asset.ring_teeth, asset.planets) == (28, 20, 68, 4)
-    assert asset.synchronous_speed_rpm == 1500.0
-    assert asset.mesh_frequency_hz(1440.0) == pytest.approx(28 * 24.0)
-    with pytest.raises(ValueError, match="Asset.sun_teeth must be a positive integer"):
-        Asset(MotorParams(), 0, 20, 68, 4)
-    with pytest.raises(ValueError, match="Asset.planets must be a positive integer"):
-        Asset(MotorParams(), 28, 20, 68, 2.5)
-    with pytest.raises(ValueError, match="Asset.motor must be a sim.params.MotorParams"):
-        Asset({"pole_pairs": 2}, 28, 20, 68, 4)

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from sim.cli import EXIT_SOLVER, EXIT_USAGE, main
+from epg.cli import EXIT_SOLVER, EXIT_USAGE, main
 
 SHORT = ["--duration", "0.05", "--transient", "0.05", "--quiet"]
 
@@ -63,11 +63,11 @@ def test_bad_parameters_exit_2_with_a_message(args, message, capsys, tmp_path):
 
 
 def test_bad_arguments_exit_2_without_traceback():
-    proc = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", "--current", "3", "--load-torque", "4"],
+    proc = subprocess.run([sys.executable, "-m", "epg", "simulate", "--current", "3", "--load-torque", "4"],
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert "not allowed with argument" in proc.stderr and "Traceback" not in proc.stderr
-    proc = subprocess.run([sys.executable, "-m", "sim.cli", "simulate", "--voltage", "abc"], capture_output=True,
+    proc = subprocess.run([sys.executable, "-m", "epg", "simulate", "--voltage", "abc"], capture_output=True,
                           text=True)
     assert proc.returncode == 2 and "invalid float value" in proc.stderr
 

@@ -14,9 +14,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from monitor.window import Asset
+from epg.cli import main
 from sim import dataset
-from sim.cli import main
+from sim.asset import Asset
 from sim.dataset import DatasetConfig, generate, open_dataset, plan, sample_points
 from sim.labels import LabelOptions, label_run
 from sim.params import OperatingPoint, ParameterError
@@ -83,19 +83,18 @@ def test_a_window_of_the_reader_is_the_stored_one_and_replays_from_its_seed(refe
     ds = open_dataset(reference)
     assert ds.asset == Asset.from_preset(get_preset("paper"))
     i = 1  # the first point's 30 dB window
-    w = ds.window(i)
+    current, voltage, fs_hz = ds.signals(i)
     row = ds.manifest.iloc[i]
-    np.testing.assert_array_equal(w.current_a, ds.current_a[row["array_index"]])
-    assert w.voltage_v.shape == (500, 3) and w.fs_hz == 10000.0 and w.asset == ds.asset
+    np.testing.assert_array_equal(current, ds.current_a[row["array_index"]])
+    assert voltage.shape == (500, 3) and fs_hz == 10000.0
     op = ds.operating_point(i)
     assert asdict(op) == json.loads((reference / "points" / f"{row['point_id']}.json").read_text())["operating_point"]
     r = label_run("paper", op, options=TINY, seed=int(row["sim_seed"])).result
     sensor = SensorModel(window_s=0.05, current_snr_db=30.0, voltage_snr_db=30.0)
     again = sensor.windows(r.i_abc_a, r.v_ll_v, r.fs_hz, np.random.default_rng(int(row["seed"])))[0]
     assert again.draws == json.loads(row["sensor_draws"])
-    np.testing.assert_array_equal(w.current_a, again.current_a.astype(np.float32))
-    np.testing.assert_array_equal(w.voltage_v, again.voltage_v.astype(np.float32))
-    assert len(ds.windows([0, 2])) == 2 and len(ds.windows(ds.trainable)) == int(ds.trainable.sum())
+    np.testing.assert_array_equal(current, again.current_a.astype(np.float32))
+    np.testing.assert_array_equal(voltage, again.voltage_v.astype(np.float32))
 
 
 @pytest.mark.slow
@@ -216,9 +215,9 @@ def test_uncertain_and_failed_points_are_kept_but_not_trainable(tmp_path, monkey
     assert m["array_index"].tolist()[:4] == [0, 1, 2, 3] and pd.isna(m["array_index"].iloc[4])
     assert "no label" in m["reasons"].iloc[4] and ds.current_a.shape[0] == 4
     np.testing.assert_array_equal(ds.trainable, m["trainable"].to_numpy())
-    assert ds.window(2).current_a.shape == (500, 3)  # an uncertain point keeps its signals
+    assert ds.signals(2)[0].shape == (500, 3)  # an uncertain point keeps its signals
     with pytest.raises(ValueError, match="has no signals: the point failed"):
-        ds.window(4)
+        ds.signals(4)
 
 
 def test_samplers_cover_the_ranges():
@@ -290,7 +289,7 @@ def test_sigterm_stops_the_pool_and_the_rerun_finishes(tmp_path):
     args = ["dataset", "--points", "6", "--section-points", "100", "--lyapunov-returns", "0", "--window", "0.05",
             "--snr-db", "clean", "--windows-per-point", "1", "--ranges", "current=5:30,voltage=380",
             "--workers", "2", "--quiet", "--out", str(tmp_path)]
-    proc = subprocess.Popen([sys.executable, "-m", "sim.cli", *args], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "epg", *args], cwd=ROOT, stderr=subprocess.PIPE, text=True)
     points = tmp_path / "points"
     deadline = time.monotonic() + 300
     while not list(points.glob("*.json")) and proc.poll() is None and time.monotonic() < deadline:

@@ -5,8 +5,8 @@ from dataclasses import asdict
 
 import pytest
 
+from epg.cli import main
 from sim import sweep
-from sim.cli import main
 from sim.labels import LabelOptions
 from sim.params import ParameterError
 
@@ -89,7 +89,7 @@ def test_sigterm_stops_the_workers_and_keeps_finished_points(tmp_path):
     import sys
     import time
 
-    cmd = [sys.executable, "-m", "sim.cli", "bifurcate", "--param", "wear", "--from", "10", "--to", "40", "--points",
+    cmd = [sys.executable, "-m", "epg", "bifurcate", "--param", "wear", "--from", "10", "--to", "40", "--points",
            "6", "--section-points", "100", "--lyapunov-returns", "0", "--out", str(tmp_path), "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 240

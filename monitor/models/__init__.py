@@ -1,0 +1,8 @@
+"""The shipped models, as package data: an installed ``epg`` classifies outside a checkout.
+
+``default.skops`` with its card ``default.card.json`` (how it was trained and scored: ``docs/classifier/``)."""
+
+from pathlib import Path
+
+#: The default regime model; its card lies beside it (same stem, ``.card.json``).
+DEFAULT_MODEL = Path(__file__).parent / "default.skops"
