@@ -2,7 +2,7 @@
 
 MCSA practice (ISO 20958; Kia, Henao & Capolino 2015): the gear's mesh vibration modulates the motor torque,
 which puts sidebands at f_s ± r·f_mesh into the stator current (f_mesh = Z_s × shaft speed, carrier fixed, sun
-on the motor shaft); a period-n response adds r = k/n, chaos a broadband floor (MODEL.md 9). So the features:
+on the motor shaft); a period-n response adds r = k/n, chaos a broadband floor (docs/model.md §9). So the features:
 
 - supply: fundamental frequency (interpolated Hann peak) and its deviation from the asset's nominal one, the
   fundamental RMS current, its share of the AC power, THD and the odd harmonics' share of it — what tells a

@@ -15,7 +15,7 @@ not — each a machine-readable code and a sentence for a person:
   ``frequency_tolerance`` (relative);
 - ``too_noisy``: the noise floor (median per-bin level in the noise band, dB re the fundamental) is above
   ``max_noise_floor_db``: the distinguishing evidence (≈ −72 to −75 dB re the fundamental with the in-phase
-  preset, MODEL.md 9) would be buried.
+  preset, docs/model.md §9) would be buried.
 
 The spectral checks (the last three) run only on finite, long enough windows with AC content.
 """

@@ -1,1 +1,1 @@
-"""epg.sim — the electromechanical planetary-gear simulator (see README and MODEL.md)."""
+"""epg.sim — the electromechanical planetary-gear simulator (see README and docs/model.md)."""

@@ -1,4 +1,4 @@
-"""Half backlash of the sun–planet and ring–planet meshes as temperature and wear change it (MODEL.md 3.2).
+"""Half backlash of the sun–planet and ring–planet meshes as temperature and wear change it (docs/model.md §3.2).
 
     b_j(ΔT, h) = b_0 + h − Δb_T,j(ΔT),   clipped at 0 (a tight mesh)
 

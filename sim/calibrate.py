@@ -1,7 +1,7 @@
 """Calibration of the `paper` preset (the stand-in for the seed paper's lost Table 1): ``epg calibrate``.
 
 The paper's regimes need the mesh frequency near the gear's nonlinear resonance; physical steel inertias put
-it far below (Ω ≈ 0.07, MODEL.md 4). Candidates: Option B (inertias scaled so Ω = Ω0 at 1440 rpm) for several
+it far below (Ω ≈ 0.06, docs/model.md §4). Candidates: Option B (inertias scaled so Ω = Ω0 at 1440 rpm) for several
 Ω0 with in-phase planets 28/20/68, Option B with the antiphase set 30/20/70, and Option A (physical inertias,
 motor-shaft stiffness k2 softened so the gear-cluster mode sits near the mesh frequency). Each candidate gets
 coarse fresh sweeps of current, temperature rise, wear and damping ratio over the paper's ranges; the report

@@ -39,12 +39,12 @@ from sim.simulate import (
 
 @dataclass(frozen=True)
 class LabelOptions:
-    """Run lengths and labeller settings (MODEL.md 6: ≥ 0.5 s + 500 mesh periods discarded, ≥ 2000 points).
+    """Run lengths and labeller settings (docs/model.md §6: ≥ 0.5 s + 500 mesh periods discarded, ≥ 2000 points).
 
     ``tolerance_bc`` is the clustering tolerance in units of b_c (decision 13); ``lyapunov_returns`` = 0 skips
     the exponent (the labeller then decides from the points alone). A record the labeller finds not yet
     stationary (its first and last blocks disagree: "settling" or "drift") is continued from its end state
-    and labelled again, up to ``max_extensions`` times (MODEL.md 6: "uncertain → longer run"); slowly
+    and labelled again, up to ``max_extensions`` times (docs/model.md §6: "uncertain → longer run"); slowly
     contracting periodic orbits (exponent ≈ −0.003 per mesh cycle) need that.
 
     The twin's separation (``perturbation``, in the solver's scaled units: 1e-4 is 1 nm of mesh deflection)

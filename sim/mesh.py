@@ -1,13 +1,13 @@
-"""Gear-mesh pieces: involute contact geometry, the backlash dead zone and tooth friction (MODEL.md 1.4, 3.5).
+"""Gear-mesh pieces: involute contact geometry, the backlash dead zone and tooth friction (docs/model.md §1.4, §3.5).
 
-Conventions (MODEL.md 1.2–1.4): displacements along the line of action (LOA), positive for drive-flank
+Conventions (docs/model.md §1.2–1.4): displacements along the line of action (LOA), positive for drive-flank
 compression; angles positive in each body's running direction. For one mesh, body 1 is the driver (sun for
 the sun–planet mesh, planet for the ring–planet mesh) and body 2 the driven one. A contact point is located by
 its curvature radius on body 1, ρ_1 ∈ [ρ_start, ρ_end]; body 2's radius is ρ_2 = offset + sign·ρ_1 (external:
 L − ρ_1; internal: L + ρ_1). Tooth pairs are one base pitch apart; the pair count follows the rectangular-wave
 contact pattern whatever stiffness model is used (decision 6).
 
-Friction models, per tooth pair (MODEL.md 3.5):
+Friction models, per tooth pair (docs/model.md §3.5):
 
 - constant μ;
 - Xu, Kahraman, Anderson & Maddock, J. Mech. Des. 129 (2007) 58, EHL regression
@@ -104,9 +104,9 @@ def _ramp(x: float) -> float:
 FRICTION_CONSTANT, FRICTION_XU, FRICTION_BENEDICT_KELLEY = 0, 1, 2
 FRICTION_MODELS = {"constant": FRICTION_CONSTANT, "xu": FRICTION_XU, "benedict_kelley": FRICTION_BENEDICT_KELLEY}
 
-# Xu, Kahraman, Anderson & Maddock (2007) EHL regression b1..b9 (MODEL.md 3.5).
+# Xu, Kahraman, Anderson & Maddock (2007) EHL regression b1..b9 (docs/model.md §3.5).
 XU_B = (-8.916465, 1.03303, 1.036077, -0.354068, 2.812084, -0.100601, 0.752755, -0.390958, 0.620305)
-#: Validity clamps of the Xu regression [A, MODEL.md 3.5]: Hertz pressure (GPa), slide-to-roll ratio,
+#: Validity clamps of the Xu regression [A, docs/model.md §3.5]: Hertz pressure (GPa), slide-to-roll ratio,
 #: entraining velocity floor (m/s).
 XU_PRESSURE_GPA = (0.5, 2.5)
 XU_SLIDE_ROLL_MAX = 1.5

@@ -1,10 +1,10 @@
 """Induction motor: T-equivalent circuit (steady state, operating point) and the dq flux model's constants.
 
-The dynamic model (MODEL.md 2.1, decision 1) lives in the synchronous frame, so with a balanced supply the
+The dynamic model (docs/model.md §2.1, decision 1) lives in the synchronous frame, so with a balanced supply the
 coupled system is autonomous: the stator voltage space vector is the constant ``V_m = sqrt(2/3) V_LL`` on the
 d axis. Space vectors are amplitude-invariant (peak values); power is (3/2) Re(v i*). The steady state of that
 model equals the T-equivalent circuit, which this module solves to map the paper's "current" knob to a
-load torque and to start a run on its steady state (MODEL.md 2.3, 2.4).
+load torque and to start a run on its steady state (docs/model.md §2.3, §2.4).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
-"""The seed paper's claims (MODEL.md 7), claim by claim, against epg's sweeps: ``epg compare-paper``.
+"""The seed paper's claims (docs/model.md §7), claim by claim, against epg's sweeps: ``epg compare-paper``.
 
 One preset, one method, no tuning per claim: each knob is swept with the labeller's standard lengths from its
-MODEL.md decision-4 baseline, forward and backward; a claim is
+baseline (docs/model.md decision 4), forward and backward; a claim is
 
 - **agree** when the claimed class (with its period n, if the paper gives one) covers ≥ 70 % of the sweep
   points inside the claimed range (both branches pooled),
@@ -35,7 +35,7 @@ class Claim:
         return self.low <= value <= self.high
 
 
-#: MODEL.md 7, transcribed. Ranges the paper leaves open ("small current", "larger") are read as the span to
+#: docs/model.md §7, transcribed. Ranges the paper leaves open ("small current", "larger") are read as the span to
 #: the next stated range; point claims ("30 °C period-3") as ±2 units around the point.
 CLAIMS: tuple[Claim, ...] = (
     Claim("current", 0.5, 7.0, "chaotic", None, "small current: brief chaos (4 A chaotic)"),

@@ -35,7 +35,7 @@ class MotorParams:
     """Three-phase squirrel-cage induction motor, T-equivalent circuit (per phase, referred to the stator).
 
     Defaults: the MATLAB/Simscape "10 HP, 400 V, 50 Hz, 1440 rpm" machine as reproduced in LBNL Modelica
-    Buildings (IM_10HP_400V_50Hz.mo), MODEL.md 2.2; ``viscous_friction_nms`` is a recalled preset value [U].
+    Buildings (IM_10HP_400V_50Hz.mo), docs/model.md §2.2; ``viscous_friction_nms`` is a recalled preset value [U].
     """
 
     stator_resistance_ohm: float = 0.7384
@@ -63,21 +63,21 @@ class MotorParams:
 class GearParams:
     """Star planetary gear (carrier fixed): motor → shaft → sun → N planets → ring → shaft → load.
 
-    Geometry is standard involute (no profile shift). ``mesh_frequency_ratio`` selects Option B of MODEL.md 4:
+    Geometry is standard involute (no profile shift). ``mesh_frequency_ratio`` selects Option B of docs/model.md §4:
     the sun, planet and ring inertias are multiplied by s_I so that the sun–planet mesh frequency at
     ``reference_speed_rpm`` equals ``mesh_frequency_ratio`` times the mesh natural frequency (None: physical
-    inertias). Thermal backlash change follows MODEL.md 3.2: gears at the temperature rise, the carrier/housing
+    inertias). Thermal backlash change follows docs/model.md §3.2: gears at the temperature rise, the carrier/housing
     at ``housing_temperature_ratio`` times it; ``ring_thermal_sign`` = +1 keeps the physical sign (ring–planet
     clearance opens with heat), −1 applies it as a reduction as the paper implies.
 
-    Materials and lubricant (MODEL.md 4): steel E, ν; ``oil_viscosity_mpa_s`` is the inlet dynamic viscosity
+    Materials and lubricant (docs/model.md §4): steel E, ν; ``oil_viscosity_mpa_s`` is the inlet dynamic viscosity
     at the reference oil temperature (40 mPa·s ≈ ISO VG 46 at 40 °C) and, when the operating point lets the
     oil follow the gear temperature, η = η_0 exp(−β ΔT) with β = ``oil_viscosity_temperature_coefficient_per_k``
     (0.032 /K fits ISO VG 46 mineral oil, 46 cSt at 40 °C and 6.8 cSt at 100 °C; Reynolds' exponential law
     [A]); ``surface_roughness_um`` is the RMS composite roughness. ``bore_radius_ratio`` (r_int / r_f) and
     ``stiffness_smoothing_cycles`` belong to the potential-energy stiffness (:mod:`sim.stiffness`).
     ``wear_coefficient_m2_per_n`` is the Archard coefficient of mild lubricated steel wear, 5e-18 m²/N: the
-    order of magnitude Flodin & Andersson (Wear 207, 1997) work with (MODEL.md 3.6, not verified against the
+    order of magnitude Flodin & Andersson (Wear 207, 1997) work with (docs/model.md §3.6, not verified against the
     paper [U]); wear predictions scale with it.
     """
 
@@ -160,7 +160,7 @@ class GearParams:
 
 @dataclass(frozen=True)
 class OperatingPoint:
-    """The paper's knobs. The load is set by exactly one of three readings (MODEL.md decision 2):
+    """The paper's knobs. The load is set by exactly one of three readings (docs/model.md decision 2):
 
     - ``current_a``: referred rotor current I_2' (the paper's "current"); the load torque it implies is
       resolved at the motor's rated voltage and then held when ``voltage_v`` changes (decision 3);
@@ -169,7 +169,7 @@ class OperatingPoint:
 
     ``error_amplitude`` is the static transmission-error amplitude in units of the length scale b_c;
     ``half_backlash_um`` is b_0, the paper's "tooth side gap" (decision 5); ``wear_um`` opens each mesh's
-    half backlash by the same amount (MODEL.md 3.2) and, with the potential-energy stiffness, thins the teeth.
+    half backlash by the same amount (docs/model.md §3.2) and, with the potential-energy stiffness, thins the teeth.
 
     Models: ``friction_model`` "constant" uses ``friction_coefficient`` (0 switches friction off), "xu" and
     "benedict_kelley" compute μ per tooth pair (:mod:`sim.mesh`); ``stiffness_model`` "fourier" is

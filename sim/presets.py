@@ -1,6 +1,6 @@
 """The presets, in one place and versioned: bump a preset's version whenever one of its numbers changes.
 
-- ``paper``: the stand-in for the seed paper's lost Table 1 — Option B of MODEL.md 4 (gear inertias scaled so
+- ``paper``: the stand-in for the seed paper's lost Table 1 — Option B of docs/model.md §4 (gear inertias scaled so
   the mesh frequency sits at 1.2 times the mesh natural frequency at 1440 rpm), in-phase planets 28/20/68
   with N = 4 (decision 9), and a *fitted effective* thermal coefficient applied as a reduction to both meshes
   (decision 10). The ratio 1.2 is `epg calibrate`'s choice (docs/calibration/calibration.md): of the candidates
@@ -9,7 +9,7 @@
   a carrier at ambient temperature (thermal growth of the gears closes the sun–planet clearance and opens
   the ring–planet one).
 
-Version 0.2 adds the material, lubricant and wear parameters of GearParams (MODEL.md 4 defaults); the
+Version 0.2 adds the material, lubricant and wear parameters of GearParams (docs/model.md §4 defaults); the
 numbers of 0.1 are unchanged. Version 0.3 of ``paper``: mesh frequency ratio 1.5 → 1.2 (calibration).
 
 Inertias follow Chaari, Fakhfakh & Haddar (2006) for 30/20/70, m = 2 mm; for the 28-tooth sun and 68-tooth

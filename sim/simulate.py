@@ -33,7 +33,7 @@ integrate_gear = make_dopri5(rhs, sun_mesh_cycles)
 TWO_PI_PER_MIN = TWO_PI / 60
 
 #: Planet initial LOA displacements are perturbed by this fraction of b_c (seeded), so the orbit leaves the
-#: symmetric subspace in which identical planets would otherwise stay (MODEL.md 9, pitfall 1).
+#: symmetric subspace in which identical planets would otherwise stay (docs/model.md §9, pitfall 1).
 PLANET_PERTURBATION = 1e-3
 #: A planet whose share of the sun–planet load is below this fraction of the equal share is reported unloaded.
 UNLOADED_SHARE = 0.25
@@ -59,7 +59,7 @@ class Model:
 
 
 def _mass_eq(i_a: float, r_a: float, i_b: float, r_b: float) -> float:
-    """Equivalent mass of a mesh between two rotors, kg (MODEL.md 3.3)."""
+    """Equivalent mass of a mesh between two rotors, kg (docs/model.md §3.3)."""
     return i_a * i_b / (i_a * r_b**2 + i_b * r_a**2)
 
 
@@ -254,7 +254,7 @@ def _static_deflection(force: float, k: float, b: float) -> float:
 
 @dataclass(frozen=True)
 class SolverOptions:
-    """Accuracy and output settings. ``max_step_per_mesh``: the largest step is T_mesh / this (MODEL.md 1.6)."""
+    """Accuracy and output settings. ``max_step_per_mesh``: the largest step is T_mesh / this (docs/model.md §1.6)."""
 
     rtol: float = 1e-6
     max_step_per_mesh: float = 40.0

@@ -1,6 +1,6 @@
 """Spectra of sampled signals: Hann amplitude spectra, interpolated line estimates, line and floor levels.
 
-One window throughout: the periodic Hann window (MODEL.md 9 quotes its noise floor, ≈ −SNR − 35 dB per bin
+One window throughout: the periodic Hann window (docs/model.md §9 quotes its noise floor, ≈ −SNR − 35 dB per bin
 for 1 s at 10 kHz). Amplitude spectra are scaled so that a sinusoid of peak amplitude A centred on a bin reads A.
 Time runs along the last axis (channels first: reductions over a few channels stay contiguous and fast).
 """

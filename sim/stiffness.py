@@ -1,4 +1,4 @@
-"""Mesh stiffness from the potential-energy method, tabulated over one mesh cycle (MODEL.md 3.1).
+"""Mesh stiffness from the potential-energy method, tabulated over one mesh cycle (docs/model.md §3.1).
 
 A tooth is a cantilever of varying thickness on its root circle (Yang & Lin 1987; Tian 2004; Wu, Zuo & Parey
 2008). For a contact force F along the line of action at angle α1 to the normal of the tooth centre line, at
@@ -52,7 +52,7 @@ RAW_POINTS = 2048
 #: Grid of tooth sections per tooth for the energy integrals.
 SECTION_POINTS = 3000
 
-# Sainsot, Velex & Duverger (2004) fillet-foundation coefficients (A..F) for L*, M*, P*, Q* (MODEL.md 3.1).
+# Sainsot, Velex & Duverger (2004) fillet-foundation coefficients (A..F) for L*, M*, P*, Q* (docs/model.md §3.1).
 _SAINSOT = np.array([
     [-5.574e-5, -1.9986e-3, -2.3015e-4, 4.7702e-3, 0.0271, 6.8045],
     [60.111e-5, 28.100e-3, -83.431e-4, -9.9256e-3, 0.1624, 0.9086],
@@ -135,7 +135,7 @@ def external_tooth(teeth: int, g: GearParams) -> Tooth:
     beta = np.where(involute, math.pi / (2 * teeth) + _inv(a0) - _inv(alpha_r), beta_b)
     half = np.where(involute, r * np.sin(beta), rb * math.sin(beta_b))
     x = np.where(involute, r * np.cos(beta), r * math.cos(beta_b))
-    # α1 = α_r − β(r): the line of action's angle to the normal of the centre line (MODEL.md 3.1).
+    # α1 = α_r − β(r): the line of action's angle to the normal of the centre line (docs/model.md §3.1).
     alpha1 = np.where(involute, alpha_r - beta, 0.0)
     theta_f = math.asin(half[0] / r[0])
     return Tooth(r, x - x[0], half, alpha1, rb, float(r[0]), theta_f, True)

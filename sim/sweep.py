@@ -37,7 +37,7 @@ KNOBS: dict[str, tuple[str, str, tuple[float, float]]] = {
 
 
 def baseline(knob: str) -> OperatingPoint:
-    """MODEL.md decision 4: load from 10 A at 380 V; other knobs from the sweep's row of MODEL.md 7."""
+    """docs/model.md decision 4: load from 10 A at 380 V; other knobs from the sweep's row of docs/model.md §7."""
     check_knob(knob)
     return OperatingPoint(wear_um=15.0) if knob == "damping-ratio" else OperatingPoint()
 

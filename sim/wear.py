@@ -1,4 +1,4 @@
-"""Archard wear progression of the flanks over operating hours (MODEL.md 3.6) — the maintenance prognosis.
+"""Archard wear progression of the flanks over operating hours (docs/model.md §3.6) — the maintenance prognosis.
 
 Law: Archard (1953) in the single-point form of Flodin & Andersson (Wear 207, 1997): a flank point P that
 passes through the contact once gains the depth
@@ -18,9 +18,9 @@ sharing), or from the quasi-static mesh (``source="quasi_static"``: the steady m
 the planets). Sun and ring flanks collect the passes of every planet with that planet's load; each planet's
 flanks wear with its own load, and the most worn planet is reported. Within a mesh position the force is
 shared by the pairs in contact in proportion to their potential-energy pair stiffness, after the gap that
-wear opens on each pair: F_j = k_j max(δ − g_j, 0), g_j = h_1 + h_2 at the pair (MODEL.md 3.1) — so a worn
+wear opens on each pair: F_j = k_j max(δ − g_j, 0), g_j = h_1 + h_2 at the pair (docs/model.md §3.6) — so a worn
 pair carries less, which makes the wear profile, not only its depth, evolve. Explicit Euler in hours (the
-"wear step" of MODEL.md 3.6) with steps that add at most 0.1 µm anywhere; the loads and speeds of the run are
+"wear step" of docs/model.md §3.6) with steps that add at most 0.1 µm anywhere; the loads and speeds of the run are
 held while the profile wears (the backlash and stiffness changes wear causes are not fed back).
 
 The depth reported against hours is each flank's maximum; the time to the threshold (default 38 µm, the

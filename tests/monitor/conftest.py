@@ -14,7 +14,7 @@ from sim.params import OperatingPoint
 from sim.sensor import SensorModel
 from sim.simulate import SolverOptions, simulate
 
-#: Simulated points (MODEL.md 9 with the in-phase preset), named by what sim.labels.label_run calls them.
+#: Simulated points (docs/model.md §9 with the in-phase preset), named by what sim.labels.label_run calls them.
 SIM_POINTS = {
     "chaotic": OperatingPoint(damping_ratio=0.02, wear_um=15.0),
     "period_2": OperatingPoint(damping_ratio=0.16, wear_um=15.0),

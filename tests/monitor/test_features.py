@@ -1,5 +1,5 @@
 """Features: known answers on synthetic motor currents, invariances, SNR scaling, sklearn conventions, and the
-lines that tell the regimes apart on simulated windows (MODEL.md 9)."""
+lines that tell the regimes apart on simulated windows (docs/model.md §9)."""
 
 import math
 
@@ -151,7 +151,7 @@ def test_sklearn_conventions_and_a_pipeline(make_window):
 
 
 def test_simulated_windows_show_the_lines_of_their_regime(sim_windows):
-    """MODEL.md 9 with in-phase planets: f_s ± f_mesh ≈ −95 dB in every regime, period-2 adds f_s ± f_mesh/2
+    """docs/model.md §9 with in-phase planets: f_s ± f_mesh ≈ −95 dB in every regime, period-2 adds f_s ± f_mesh/2
     ≈ −75 dB, chaos a broadband floor ≈ −72 dB (20–400 Hz)."""
     x = {name: features(w) for name, (w, _) in sim_windows.items()}
     for name, (_, run) in sim_windows.items():

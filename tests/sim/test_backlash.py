@@ -1,4 +1,4 @@
-"""Half backlash against temperature and wear (MODEL.md 3.2, decisions 5 and 10)."""
+"""Half backlash against temperature and wear (docs/model.md §3.2, decisions 5 and 10)."""
 
 import math
 

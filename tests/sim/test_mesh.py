@@ -68,7 +68,7 @@ def _phase_at(geo, rho):
 
 
 def test_friction_aids_driver_in_approach_and_brakes_it_in_recess():
-    """Single-pair contact on either side of the pitch point (MODEL.md 1.4 check)."""
+    """Single-pair contact on either side of the pitch point (docs/model.md §1.4 check)."""
     g = GearParams()
     geo = sun_planet_geometry(g)
     pitch_point = base_radii_m(g)[0] * math.tan(math.radians(g.pressure_angle_deg))
@@ -109,7 +109,7 @@ def _mu(model, load, u1, u2, rho=(0.01, 0.01), lube=LUBE):
 
 
 def test_xu_worked_value_and_clamps():
-    """P_h 0.6 GPa, SR 0.3, V_e 3 m/s, ν0 40 mPa s, R 5 mm, S 0.4 µm -> μ = 0.0485 (hand-worked, MODEL.md 3.5)."""
+    """P_h 0.6 GPa, SR 0.3, V_e 3 m/s, ν0 40 mPa s, R 5 mm, S 0.4 µm -> μ = 0.0485 (hand-worked, docs/model.md §3.5)."""
     lube = Lubrication.of(GearParams(), 40.0)
     load = (0.6e9) ** 2 * 0.005 / lube.hertz_c  # the pair load that gives 0.6 GPa on R = 5 mm
     assert _mu(FRICTION_XU, load, 3.45, 2.55) == pytest.approx(0.0485, abs=5e-4)
@@ -135,7 +135,7 @@ def test_benedict_kelley_worked_value_and_caps():
 
 
 def test_lubricated_mu_along_the_path_at_rated_load_is_in_the_sanity_range():
-    """MODEL.md 3.5 sanity (rated torque, 1440 rpm, N = 4): μ_Xu 0.015 (pitch) to 0.07, μ_BK 0.037–0.053."""
+    """docs/model.md §3.5 sanity (rated torque, 1440 rpm, N = 4): μ_Xu 0.015 (pitch) to 0.07, μ_BK 0.037–0.053."""
     g = GearParams()
     geo = sun_planet_geometry(g)
     rb_s, rb_p = base_radii_m(g)[:2]

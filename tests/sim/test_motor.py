@@ -1,4 +1,4 @@
-"""T-equivalent circuit against the operating points worked out in MODEL.md 2.2–2.4."""
+"""T-equivalent circuit against the operating points worked out in docs/model.md §2.2–2.4."""
 
 import math
 

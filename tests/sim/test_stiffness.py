@@ -8,12 +8,12 @@ import pytest
 from sim.params import GearParams
 from sim.stiffness import external_tooth, mesh_stiffness
 
-#: The MODEL.md 3.1 check pair: 30/20 teeth, m 2 mm, 20°, L 20 mm, E 206 GPa, ν 0.3.
+#: The docs/model.md §3.1 check pair: 30/20 teeth, m 2 mm, 20°, L 20 mm, E 206 GPa, ν 0.3.
 CHECK = GearParams(sun_teeth=30, planet_teeth=20, ring_teeth=70, planets=4)
 
 
 def test_standard_pair_matches_the_worked_values():
-    """MODEL.md 3.1 quick check: k_m 3.34e8 N/m, contact ratio 1.605, (k_max − k_min)/(2 k_m) 0.255."""
+    """docs/model.md §3.1 quick check: k_m 3.34e8 N/m, contact ratio 1.605, (k_max − k_min)/(2 k_m) 0.255."""
     k = mesh_stiffness(CHECK, "sp")
     assert k.mean_n_per_m == pytest.approx(3.34e8, rel=0.02)
     assert k.pair.geometry.contact_ratio == pytest.approx(1.605, abs=0.002)
@@ -37,7 +37,7 @@ def test_standard_pair_against_iso_6336_method_b():
 def test_ring_planet_mesh_is_stiffer_with_its_larger_contact_ratio():
     sp, rp = mesh_stiffness(GearParams(), "sp"), mesh_stiffness(GearParams(), "rp")
     assert rp.pair.geometry.contact_ratio == pytest.approx(1.92, abs=0.01)
-    assert 1.1 < rp.mean_n_per_m / sp.mean_n_per_m < 1.5  # MODEL.md 3.1/4: k_rp,m ≈ 1.2 k_sp,m
+    assert 1.1 < rp.mean_n_per_m / sp.mean_n_per_m < 1.5  # docs/model.md §3.1, §4: k_rp,m ≈ 1.2 k_sp,m
 
 
 @pytest.mark.parametrize("mesh", ["sp", "rp"])
@@ -47,7 +47,7 @@ def test_wear_lowers_the_stiffness_monotonically(mesh):
     means = [x.mean_n_per_m for x in k]
     mins = [x.raw_n_per_m.min() for x in k]
     assert all(np.diff(means) < 0) and all(np.diff(mins) < 0)
-    # Uniform wear acts mainly through the backlash: 100 µm costs only a few per cent (MODEL.md 3.1: 1.4 %).
+    # Uniform wear acts mainly through the backlash: 100 µm costs only a few per cent (docs/model.md §3.1: 1.4 %).
     assert 0.005 < 1 - means[-1] / means[0] < 0.04
 
 
@@ -67,7 +67,7 @@ def test_table_gives_k_and_its_own_derivative():
 
 
 def test_external_tooth_force_angle_is_the_flank_slope():
-    """α1 = α_c − β(r_c) (MODEL.md 3.1) is the angle of the involute flank to the centre line."""
+    """α1 = α_c − β(r_c) (docs/model.md §3.1) is the angle of the involute flank to the centre line."""
     t = external_tooth(20, GearParams())
     involute = t.radius_m > t.base_radius_m * 1.001
     slope = np.arctan(-np.gradient(t.half_m, t.x_m))
