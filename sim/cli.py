@@ -172,7 +172,7 @@ def _add_bifurcate(sub) -> None:
     p = sub.add_parser("bifurcate", help="bifurcation sweep of one knob (forward and backward continuation)",
                        description="Sweep one of the paper's knobs; each point is labelled (periodic n, "
                                    "quasi-periodic, chaotic, uncertain). Other knobs: the paper's baseline for "
-                                   "that sweep (MODEL.md decision 4), or as given.")
+                                   "that sweep (docs/model.md decision 4), or as given.")
     p.add_argument("--param", required=True, choices=sorted(KNOBS), help="the knob to sweep")
     p.add_argument("--from", dest="start", type=float, help="first value (the paper's range by default)")
     p.add_argument("--to", dest="stop", type=float, help="last value")
