@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 import scipy.fft  # noqa: E402
 
 from monitor.analysis import current_spectrum, estimate_speed  # noqa: E402
-from monitor.classifier import classify_window, load_model  # noqa: E402
+from monitor.classifier import classifier_step, classify_window, feature_step, load_model  # noqa: E402
 from monitor.features import CurrentFeatures  # noqa: E402
 from monitor.models import DEFAULT_MODEL  # noqa: E402
 from monitor.plausibility import plausibility  # noqa: E402
@@ -46,9 +46,9 @@ def _window(damping_ratio: float) -> Window:
 def main(model_path: Path) -> None:
     model = load_model(model_path)
     w, periodic = _window(0.05), _window(0.16)
-    features = model.named_steps["features"]
+    features = feature_step(model)
     row = features.transform([w])
-    head = model[1:]
+    head = classifier_step(model)
     x = np.ascontiguousarray(w.phases.T)
     spec = current_spectrum(w)
     speed = estimate_speed(w, spec)
@@ -56,10 +56,10 @@ def main(model_path: Path) -> None:
     cases = {
         "reference: rfft of 3 x 10000 samples": lambda: scipy.fft.rfft(x),
         "  current spectrum": lambda: current_spectrum(w),
-        "  quality gate (spectrum given)": lambda: assess(w, spectrum=spec),
+        "  quality gate (spectrum given)": lambda: assess(w, spec.rows, spec),
         "  speed estimate": lambda: estimate_speed(w, spec),
         "  current features (spectrum, speed given)": lambda: CurrentFeatures().window_features(w, spec, speed),
-        "  plausibility (all given)": lambda: plausibility(w, spectrum=spec, features=values, speed=speed),
+        "  plausibility (all given)": lambda: plausibility(w, speed, values),
         "features (gate, plausibility, features)": lambda: features.transform([w]),
         "prediction on the feature row": lambda: head.predict_proba(row),
         "features + prediction (Pipeline.predict_proba)": lambda: model.predict_proba([w]),

@@ -54,13 +54,15 @@ def main() -> None:
     print(f"window: {sw.current_a.shape[0]} samples at {sw.fs_hz:g} Hz, {fe.get_feature_names_out().size} features")
     w = cases["three phases + voltage"]
     spec = current_spectrum(w)
+    speed = estimate_speed(w, spec)
+    values = fe.window_features(w, spec, speed)
     timed = {**{f"features, {label}": (lambda w=w: fe.transform([w])) for label, w in cases.items()},
              "  current_spectrum": lambda: current_spectrum(w),
              "  estimate_speed (power)": lambda: estimate_speed(w, spec),
-             "  quality gate assess": lambda: assess(w),
-             "  plausibility": lambda: plausibility(w)}
+             "  quality gate assess (rows, spectrum given)": lambda: assess(w, spec.rows, spec),
+             "  plausibility (speed, features given)": lambda: plausibility(w, speed, values)}
     for label, t in interleaved(timed).items():
-        print(f"{label:36s}: median {np.median(t) * 1e3:.3f} ms, best {np.min(t) * 1e3:.3f} ms")
+        print(f"{label:44s}: median {np.median(t) * 1e3:.3f} ms, best {np.min(t) * 1e3:.3f} ms")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """The regime classifier (issue 6): one scikit-learn Pipeline from a raw window to a label, for training and serving.
 
-``features`` (:class:`WindowFeatures`: quality gate → plausibility → :class:`monitor.features.CurrentFeatures`)
-→ ``classifier`` (:class:`RegimeClassifier`). A window the
+``features`` (:class:`WindowFeatures`: quality gate → features → plausibility) → ``classifier``
+(:class:`RegimeClassifier`); training, evaluation and serving reach the steps through :func:`feature_step` and
+:func:`classifier_step`, never by their names (which saved models carry). A window the
 quality gate refuses or the plausibility check finds unlike the asset's motor becomes a row of NaN, which the
 classifier answers with ``unknown`` (probability 1): such windows are never forced into a class. A window it
 does classify but with a top probability under ``min_probability`` is also ``unknown`` (abstention).
@@ -25,7 +26,8 @@ from sklearn.base import BaseEstimator, ClassifierMixin, TransformerMixin, clone
 from sklearn.pipeline import Pipeline
 
 from monitor.analysis import current_spectrum, estimate_speed, window_rows
-from monitor.features import CurrentFeatures, _ratio_name
+from monitor.estimators import default_estimator
+from monitor.features import CurrentFeatures, line_names
 from monitor.plausibility import DEFAULT_PLAUSIBILITY, PlausibilityLimits, plausibility
 from monitor.quality import DEFAULT_LIMITS, QualityLimits, Reason, Verdict, assess
 from monitor.window import Window
@@ -116,20 +118,21 @@ class WindowFeatures(TransformerMixin, BaseEstimator):
         return self._features.get_feature_names_out()
 
     def analyse(self, window: Window) -> WindowAnalysis:
-        """Gate, plausibility and features of one window, from one spectrum."""
+        """One window's analysis in one pass, each step given what the previous made: rows → spectrum → gate →
+        speed → features → plausibility (which reads the features' supply columns)."""
         if not isinstance(window, Window):
             raise TypeError(f"WindowFeatures takes monitor.window.Window objects, got {type(window).__name__}")
         n = len(self.get_feature_names_out())
-        # One spectrum for gate, plausibility and features; the gate refuses what cannot have one first.
         rows = window_rows(window)
+        # No spectrum of what the gate refuses before its spectral checks (non-finite or too short a window).
         spectral = window.duration_s >= self.quality_limits.min_duration_s and rows.finite
         spec = current_spectrum(window, rows) if spectral else None
-        quality = assess(window, self.quality_limits, spec)
+        quality = assess(window, rows, spec, self.quality_limits)
         if not quality.ok:
             return WindowAnalysis(np.full(n, np.nan), quality, Verdict())
         speed = estimate_speed(window, spec)
         x = self._features.window_features(window, spec, speed)
-        plausible = plausibility(window, self.plausibility_limits, spec, x if self.features is None else None, speed)
+        plausible = plausibility(window, speed, x, self.plausibility_limits)
         if not plausible.ok:
             return WindowAnalysis(np.full(n, np.nan), quality, plausible)
         return WindowAnalysis(x, quality, plausible)
@@ -162,14 +165,14 @@ class RegimeClassifier(ClassifierMixin, BaseEstimator):
         unexpected = set(regime[usable]) - set(CLASSES)
         if unexpected:
             raise ValueError(f"targets must be among {CLASSES}, got {sorted(unexpected)}")
-        est = _default_estimator() if self.estimator is None else self.estimator
+        est = default_estimator() if self.estimator is None else self.estimator
         self.estimator_ = _fit(clone(est), X[usable], regime[usable], weight[usable])
         self.classes_ = np.array([*self.estimator_.classes_, UNKNOWN], dtype=object)
         periodic = usable & (regime == "periodic") & (period > 0)
         self.periods_ = np.unique(period[periodic])
         self.period_estimator_ = None
         if self.periods_.size > 1:
-            est = _default_estimator() if self.period_estimator is None else self.period_estimator
+            est = default_estimator() if self.period_estimator is None else self.period_estimator
             self.period_estimator_ = _fit(clone(est), X[periodic], period[periodic], weight[periodic])
         self.n_features_in_ = X.shape[1]
         return self
@@ -237,25 +240,30 @@ def _proba(estimator: BaseEstimator, X: np.ndarray) -> np.ndarray:
     return np.hstack([1.0 - p, p]) if p.shape[1] == 1 else p
 
 
-def _default_estimator() -> BaseEstimator:
-    """LightGBM gradient-boosted trees, deterministic on one thread: one compiled call for all trees (sklearn's
-    HistGradientBoosting makes a Python call per tree and class: 4 ms for 60 rounds × 3 classes on one window,
-    against 0.1 ms here)."""
-    from lightgbm import LGBMClassifier
-
-    return LGBMClassifier(n_estimators=100, learning_rate=0.1, num_leaves=15, min_child_samples=10,
-                          reg_lambda=1.0, deterministic=True, force_row_wise=True, n_jobs=1, random_state=0,
-                          verbose=-1)
-
-
 def make_model(estimator: BaseEstimator | None = None, *, min_probability: float = 0.5, seed: int = 0) -> Pipeline:
     """The pipeline, untrained; ``estimator`` the regime classifier (LightGBM by default), seeded;
     the period classifier is another of the same kind."""
-    est = _default_estimator() if estimator is None else estimator
+    est = default_estimator() if estimator is None else estimator
     if "random_state" in est.get_params():
         est = clone(est).set_params(random_state=seed)
-    return Pipeline([("features", WindowFeatures()),
-                     ("classifier", RegimeClassifier(est, clone(est), min_probability))])
+    return Pipeline([(FEATURE_STEP, WindowFeatures()),
+                     (CLASSIFIER_STEP, RegimeClassifier(est, clone(est), min_probability))])
+
+
+#: The pipeline's step names: the one place they are spelled (saved models hold them; read the steps through
+#: the accessors below).
+FEATURE_STEP = "features"
+CLASSIFIER_STEP = "classifier"
+
+
+def feature_step(model: Pipeline) -> WindowFeatures:
+    """A model's feature step (windows → feature rows, a NaN row for a gated window)."""
+    return model.named_steps[FEATURE_STEP]
+
+
+def classifier_step(model: Pipeline) -> RegimeClassifier:
+    """A model's classifier step (feature rows → regimes and periods)."""
+    return model.named_steps[CLASSIFIER_STEP]
 
 
 @dataclass(frozen=True)
@@ -287,9 +295,7 @@ PERIOD_MIN_PROBABILITY = 0.8
 
 def classify_window(model: Pipeline, window: Window) -> Prediction:
     """The single serving entry point: ``model`` (from :func:`make_model`, fitted) on one window."""
-    steps = model.named_steps
-    features: WindowFeatures = steps["features"]
-    clf: RegimeClassifier = steps["classifier"]
+    features, clf = feature_step(model), classifier_step(model)
     analysis = features.analyse(window)
     row = analysis.features[None, :]
     proba = clf.predict_proba(row)
@@ -328,10 +334,10 @@ def reported_period(clf: RegimeClassifier, step: WindowFeatures, features: np.nd
     if n == 1:
         return 1, ()
     column = _columns(tuple(step.get_feature_names_out()))
-    ratio = _ratio_name(1 / n)
-    if f"line_fs-{ratio}fm_db" not in column:
+    below, above = line_names(1 / n)
+    if below not in column:
         return None, (Reason("period_undetectable", f"no line feature at f_mesh/{n}"),)
-    line = max(features[column[f"line_fs-{ratio}fm_db"]], features[column[f"line_fs+{ratio}fm_db"]])
+    line = max(features[column[below]], features[column[above]])
     floor = features[column["floor_noise_db"]]
     if line - floor < PERIOD_MARGIN_DB:
         return None, (Reason("period_undetectable", f"the f_s ± f_mesh/{n} line ({line:.1f} dB) stands "

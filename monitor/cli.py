@@ -8,6 +8,7 @@ import argparse
 import time
 from pathlib import Path
 
+from monitor.estimators import ESTIMATORS
 from monitor.models import DEFAULT_MODEL
 from sim.params import ParameterError
 from sim.presets import PRESETS
@@ -21,29 +22,6 @@ def add_commands(sub) -> None:
     _add_classify(sub)
 
 
-_ESTIMATORS = ("lgbm", "hgb", "forest", "logistic")
-
-
-def _estimator(name: str, seed: int):
-    """The regime classifier on the feature rows (``lgbm`` the default, chosen by measurement)."""
-    if name == "hgb":
-        from sklearn.ensemble import HistGradientBoostingClassifier
-
-        return HistGradientBoostingClassifier(max_iter=60, learning_rate=0.2, max_leaf_nodes=15, l2_regularization=1.0,
-                                              early_stopping=False, random_state=seed)
-    if name == "forest":
-        from sklearn.ensemble import RandomForestClassifier
-
-        return RandomForestClassifier(n_estimators=300, min_samples_leaf=2, random_state=seed, n_jobs=1)
-    if name == "logistic":
-        from sklearn.linear_model import LogisticRegression
-        from sklearn.pipeline import make_pipeline
-        from sklearn.preprocessing import StandardScaler
-
-        return make_pipeline(StandardScaler(), LogisticRegression(C=1.0, max_iter=2000))
-    return None
-
-
 def _add_train(sub) -> None:
     p = sub.add_parser("train", help="train the regime classifier on a dataset; write the model and its card",
                        description="Grouped k-fold over contiguous cells of the operating points, then the fit on "
@@ -53,7 +31,7 @@ def _add_train(sub) -> None:
     p.add_argument("--dataset", type=Path, required=True, help="dataset folder (dataset.json, manifest, signals)")
     p.add_argument("--out", type=Path, default=Path("models"), help="output folder (models/)")
     p.add_argument("--name", default="default", help="model file stem (default)")
-    p.add_argument("--estimator", choices=_ESTIMATORS, default="lgbm", help="classifier (lgbm)")
+    p.add_argument("--estimator", choices=ESTIMATORS, default=ESTIMATORS[0], help="classifier (lgbm)")
     p.add_argument("--folds", type=int, default=5, help="grouped folds (5)")
     p.add_argument("--cells-per-axis", type=int, default=4, help="cells per varying knob (4)")
     p.add_argument("--seed", type=int, default=0)
@@ -62,11 +40,12 @@ def _add_train(sub) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     from monitor.classifier import make_model, save_model
+    from monitor.estimators import make_estimator
     from monitor.model_card import model_card, write_card
     from monitor.training import train
 
     data = _labelled(args.dataset)
-    model = make_model(_estimator(args.estimator, args.seed), seed=args.seed)
+    model = make_model(make_estimator(args.estimator, args.seed), seed=args.seed)
     t0 = time.perf_counter()
     metrics = train(model, data, n_folds=args.folds, cells_per_axis=args.cells_per_axis, seed=args.seed)
     w = data.windows[0]

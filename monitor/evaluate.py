@@ -28,7 +28,8 @@ from sklearn.pipeline import Pipeline
 
 from monitor.analysis import current_spectrum, noise_floor_db
 from monitor.baselines import VisualRule, peak_levels, zero_one_labels
-from monitor.classifier import CLASSES, UNKNOWN, WindowFeatures, reported_period, split_targets
+from monitor.classifier import CLASSES, UNKNOWN, classifier_step, feature_step, reported_period, split_targets
+from monitor.features import line_names
 from monitor.training import (
     NOISE_DRAWS,
     TRAIN_SNR_DB,
@@ -150,8 +151,8 @@ def _evidence(features: np.ndarray, names: list[str], regime: np.ndarray, period
         elif r == "quasi_periodic":
             out[r].append(x[col["envelope_incommensurate_db"]])
         elif n in (1, 2, 4):
-            ratio = {1: "1", 2: "1/2", 4: "1/4"}[n]
-            out[r].append(max(x[col[f"line_fs-{ratio}fm_db"]], x[col[f"line_fs+{ratio}fm_db"]]))
+            below, above = line_names(1 / n)
+            out[r].append(max(x[col[below]], x[col[above]]))
     return out
 
 
@@ -160,7 +161,7 @@ def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[f
              eval_noise_draws: int = EVAL_NOISE_DRAWS, n_folds: int = 5, cells_per_axis: int = 4, seed: int = 0,
              n_boot: int = 200) -> dict:
     """Cross-validated metrics of ``model``'s parameters and of both baselines (see the module docstring)."""
-    fe: WindowFeatures = model.named_steps["features"]
+    fe = feature_step(model)
     names = list(fe.get_feature_names_out())
     train_set = training_set(data, train_snr_db, seed, noise_draws)
     X_train = fe.transform(train_set.windows)
@@ -208,7 +209,7 @@ def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[f
             pred[rows] = heads[k].predict(X[rows])
             visual[rows] = rules[k].predict([peaks[i] for i in rows])
             for i in rows[pred[rows] == "periodic"]:
-                reported[i] = reported_period(heads[k].named_steps["classifier"], fe, X[i], X[i: i + 1])[0] or 0
+                reported[i] = reported_period(heads[k], fe, X[i], X[i: i + 1])[0] or 0
         zero_one, samples = zero_one_labels(s.windows, usable, seed)
         conf, correct = _confidence(proba, classes, regime)
         floors = np.array([noise_floor_db(current_spectrum(w), w.fs_hz) for w in s.windows])
@@ -254,8 +255,7 @@ def score(model: Pipeline, data: LabelledWindows, *, eval_snr_db: Sequence[float
     """The fitted ``model`` as it is (nothing refitted) on another dataset's windows, per SNR: macro-F1,
     chaotic-vs-regular F1, coverage, accuracy covered, the confusion matrix and the ECE. An independent check of
     a configuration chosen by comparing :func:`evaluate`'s cross-validated scores, which that choice biases."""
-    fe: WindowFeatures = model.named_steps["features"]
-    clf = model.named_steps["classifier"]
+    fe, clf = feature_step(model), classifier_step(model)
     report: dict = {"points": int(np.unique(data.points).size), "windows_per_snr": len(data.at_snr(None)),
                     "eval_noise_draws": eval_noise_draws, "snr": {}}
     for snr in eval_snr_db:

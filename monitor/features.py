@@ -115,17 +115,17 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
                 raise TypeError(f"X[{i}] is a {type(w).__name__}; CurrentFeatures takes monitor.window.Window objects")
         out = np.empty((len(windows), len(self.get_feature_names_out())))
         for i, w in enumerate(windows):
-            out[i] = self.window_features(w)
+            spec = current_spectrum(w)
+            out[i] = self.window_features(w, spec, estimate_speed(w, spec))
         return out
 
     def get_feature_names_out(self, input_features: object = None) -> np.ndarray:
         return _names(tuple(self.line_ratios), tuple(self.octave_centres_hz))
 
-    def window_features(self, window: Window, spectrum: CurrentSpectrum | None = None,
-                        speed: SpeedEstimate | None = None) -> np.ndarray:
-        """The feature vector of one window (``spectrum``, ``speed``: reuse an analysis already made of it)."""
-        spec = current_spectrum(window) if spectrum is None else spectrum
-        speed = estimate_speed(window, spec) if speed is None else speed
+    def window_features(self, window: Window, spec: CurrentSpectrum, speed: SpeedEstimate) -> np.ndarray:
+        """The feature vector of one window from its spectrum and speed estimate (the pass that makes them:
+        :meth:`transform`, or with the quality gate :meth:`monitor.classifier.WindowFeatures.analyse`); it begins
+        with the :data:`SUPPLY_FEATURES` whatever the parameters (:mod:`monitor.plausibility` reads them there)."""
         f0, df = spec.fundamental_hz, spec.df_hz
         fm = window.asset.mesh_frequency_hz(speed.speed_rpm)
         f_top = USABLE_NYQUIST_FRACTION * window.fs_hz / 2
@@ -188,13 +188,22 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
 @lru_cache(maxsize=32)
 def _names(line_ratios: tuple[float, ...], octave_centres_hz: tuple[float, ...]) -> np.ndarray:
     r = [_ratio_name(x) for x in line_ratios]
-    lines = [f"line_fs-{x}fm_db" for x in r] + [f"line_fs+{x}fm_db" for x in r]
+    pairs = [line_names(x) for x in line_ratios]
+    lines = [below for below, _ in pairs] + [above for _, above in pairs]
     names = np.array([*SUPPLY_FEATURES, *SPEED_FEATURES, *lines, *(f"envelope_{x}fm_db" for x in r),
                       *FLOOR_FEATURES, *SHAPE_FEATURES, *FLOOR_MARGIN_FEATURES, *(f"line_{x}fm_margin_db" for x in r),
                       *(f"octave_{c:g}hz_margin_db" for c in octave_centres_hz),
                       *INCOMMENSURATE_FEATURES], dtype=object)
     names.flags.writeable = False
     return names
+
+
+@lru_cache(maxsize=64)
+def line_names(ratio: float) -> tuple[str, str]:
+    """The features' names of the current's lines at f_s − r·f_mesh and f_s + r·f_mesh, r = ``ratio``; cached, as
+    serving names a period's line every periodic window."""
+    r = _ratio_name(ratio)
+    return f"line_fs-{r}fm_db", f"line_fs+{r}fm_db"
 
 
 @lru_cache(maxsize=64)

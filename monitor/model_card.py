@@ -10,7 +10,7 @@ from pathlib import Path
 
 from sklearn.pipeline import Pipeline
 
-from monitor.classifier import CLASSES, UNKNOWN, model_hash
+from monitor.classifier import CLASSES, UNKNOWN, classifier_step, feature_step, model_hash
 from sim.asset import Asset
 
 LIBRARIES = ("numpy", "scipy", "scikit-learn", "lightgbm", "skops", "numba")
@@ -39,13 +39,13 @@ def _versions() -> dict:
 
 def model_card(model: Pipeline, *, asset: Asset, fs_hz: float, window_s: float, dataset: str,
                dataset_hash: str, metrics: dict, seed: int) -> dict:
-    clf = model.named_steps["classifier"]
+    clf = classifier_step(model)
     return {
         "model": "epg regime classifier",
         "classes": [*CLASSES, UNKNOWN],
         "estimator": type(clf.estimator).__name__,
         "min_probability": clf.min_probability,
-        "features": [str(n) for n in model.named_steps["features"].get_feature_names_out()],
+        "features": [str(n) for n in feature_step(model).get_feature_names_out()],
         "sample_rate_hz": fs_hz,
         "window_s": window_s,
         "asset": asset.to_dict(),

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from monitor.analysis import CurrentSpectrum, SpeedEstimate, current_spectrum, estimate_speed
-from monitor.features import CurrentFeatures
+from monitor.analysis import SpeedEstimate
+from monitor.features import SUPPLY_FEATURES
 from monitor.quality import Reason, Verdict
 from monitor.window import Window
 from sim import motor as mot
@@ -29,8 +29,8 @@ from sim import motor as mot
 PLAUSIBILITY_CODES = ("not_sinusoidal", "harmonic_distortion", "supply_frequency_off", "current_out_of_range",
                       "circuit_mismatch")
 
-_FEATURES = CurrentFeatures()
-_INDEX = {name: i for i, name in enumerate(_FEATURES.get_feature_names_out())}
+#: Where the supply features stand in every feature row (its first columns).
+_INDEX = {name: i for i, name in enumerate(SUPPLY_FEATURES)}
 
 
 @dataclass(frozen=True)
@@ -46,14 +46,12 @@ class PlausibilityLimits:
 DEFAULT_PLAUSIBILITY = PlausibilityLimits()
 
 
-def plausibility(window: Window, limits: PlausibilityLimits = DEFAULT_PLAUSIBILITY,
-                 spectrum: CurrentSpectrum | None = None, features: np.ndarray | None = None,
-                 speed: SpeedEstimate | None = None) -> Verdict:
-    """The reasons (if any) why ``window`` is unlike a current of ``window.asset``'s motor (``spectrum``,
-    ``features``, ``speed``: reuse an analysis already made of it; ``features`` from a default
-    :class:`CurrentFeatures`)."""
-    spec = current_spectrum(window) if spectrum is None else spectrum
-    x = _FEATURES.window_features(window, spec) if features is None else features
+def plausibility(window: Window, speed: SpeedEstimate, features: np.ndarray,
+                 limits: PlausibilityLimits = DEFAULT_PLAUSIBILITY) -> Verdict:
+    """The reasons (if any) why ``window`` is unlike a current of ``window.asset``'s motor, from its speed
+    estimate and its feature row (:meth:`monitor.features.CurrentFeatures.window_features`: the supply
+    features lead it)."""
+    x = features
     share, thd_db = x[_INDEX["fundamental_power_share"]], x[_INDEX["thd_db"]]
     deviation, current = x[_INDEX["supply_frequency_deviation_hz"]], x[_INDEX["current_rms_a"]]
     reasons: list[Reason] = []
@@ -68,8 +66,7 @@ def plausibility(window: Window, limits: PlausibilityLimits = DEFAULT_PLAUSIBILI
         reasons.append(Reason("supply_frequency_off", f"fundamental {x[_INDEX['supply_frequency_hz']]:.2f} Hz, the "
                                                       f"asset's supply {window.asset.motor.supply_frequency_hz:g} Hz "
                                                       f"± {limits.max_frequency_deviation_hz:g} Hz"))
-    motor = mot.at_frequency(window.asset.motor, round(spec.fundamental_hz, 3))
-    speed = estimate_speed(window, spec) if speed is None else speed
+    motor = mot.at_frequency(window.asset.motor, round(float(x[_INDEX["supply_frequency_hz"]]), 3))
     voltage = speed.voltage_v
     if voltage > 0 and math.isfinite(voltage):
         s_max = mot.breakdown_slip(motor, voltage)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from monitor.analysis import CurrentSpectrum, current_spectrum, noise_floor_db, window_rows
+from monitor.analysis import CurrentSpectrum, WindowRows, noise_floor_db
 from monitor.kernels import clipped_fraction
 from monitor.window import Window
 
@@ -75,12 +75,13 @@ class QualityLimits:
 DEFAULT_LIMITS = QualityLimits()
 
 
-def assess(window: Window, limits: QualityLimits = DEFAULT_LIMITS,
-           spectrum: CurrentSpectrum | None = None) -> Verdict:
-    """The gate's verdict on one window (``spectrum``: reuse an analysis already made of it)."""
-    # Channels as contiguous rows and their statistics, made once (the spectrum has them); the statistics as
-    # Python numbers: a few per channel, which numpy's per-call cost would make the gate's largest cost.
-    rows = window_rows(window) if spectrum is None else spectrum.rows
+def assess(window: Window, rows: WindowRows, spectrum: CurrentSpectrum | None,
+           limits: QualityLimits = DEFAULT_LIMITS) -> Verdict:
+    """The gate's verdict on one window from its :func:`monitor.analysis.window_rows` and its
+    :func:`monitor.analysis.current_spectrum`; ``spectrum`` None for a window that cannot have one (non-finite,
+    or shorter than ``limits.min_duration_s``: the gate refuses it before its spectral checks)."""
+    # The statistics as Python numbers: a few per channel, which numpy's per-call cost would make the gate's
+    # largest cost.
     channels = {"current": (rows.phases, rows.current_stats)}
     if rows.voltage is not None:
         channels["voltage"] = (rows.voltage, rows.voltage_stats)
@@ -122,8 +123,9 @@ def assess(window: Window, limits: QualityLimits = DEFAULT_LIMITS,
     if dc or any(r.code == "too_short" for r in reasons):
         return Verdict(tuple(reasons))
 
-    spec = current_spectrum(window, rows) if spectrum is None else spectrum
-    share, f0 = spec.fundamental_share, spec.fundamental_hz
+    if spectrum is None:
+        raise ValueError("the quality gate's spectral checks need the window's spectrum")
+    share, f0 = spectrum.fundamental_share, spectrum.fundamental_hz
     if share < limits.min_fundamental_share:
         reasons.append(Reason("no_fundamental", f"no supply fundamental: the strongest line ({f0:.2f} Hz) "
                                                 f"carries {share:.1%} of the AC power (need "
@@ -132,7 +134,7 @@ def assess(window: Window, limits: QualityLimits = DEFAULT_LIMITS,
         reasons.append(Reason("wrong_supply_frequency", f"fundamental at {f0:.2f} Hz, the asset's supply is "
                                                         f"{f_nominal:g} Hz ± {limits.frequency_tolerance:.0%}"))
     else:
-        floor = noise_floor_db(spec, window.fs_hz)
+        floor = noise_floor_db(spectrum, window.fs_hz)
         if not floor <= limits.max_noise_floor_db:
             reasons.append(Reason("too_noisy", f"noise floor {floor:.1f} dB re the fundamental per bin, above "
                                                f"{limits.max_noise_floor_db:g} dB: the regime evidence would be "

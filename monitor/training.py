@@ -23,7 +23,7 @@ from sklearn.metrics import f1_score
 from sklearn.model_selection import StratifiedGroupKFold
 from sklearn.pipeline import Pipeline
 
-from monitor.classifier import CLASSES, UNKNOWN, split_targets, target
+from monitor.classifier import CLASSES, UNKNOWN, RegimeClassifier, classifier_step, feature_step, split_targets, target
 from monitor.window import Window
 from sim.params import OperatingPoint
 from sim.sensor import SensorModel
@@ -155,10 +155,10 @@ def level_weights(snr_db: np.ndarray) -> np.ndarray:
     return (len(level) / values.size) / counts[index]
 
 
-def fit_head(model: Pipeline, X: np.ndarray, data: LabelledWindows) -> Pipeline:
-    """Fit ``model``'s classifier steps (``model[1:]``, in place) on feature rows ``X`` of ``data``, weighted by
-    :func:`level_weights`."""
-    return model[1:].fit(X, data.targets, classifier__sample_weight=level_weights(data.snr_db))
+def fit_head(model: Pipeline, X: np.ndarray, data: LabelledWindows) -> RegimeClassifier:
+    """Fit ``model``'s classifier step (in place) on feature rows ``X`` of ``data``, weighted by
+    :func:`level_weights`; returns the step."""
+    return classifier_step(model).fit(X, data.targets, sample_weight=level_weights(data.snr_db))
 
 
 def cross_validate(model: Pipeline, data: LabelledWindows, features: np.ndarray,
@@ -199,7 +199,7 @@ def train(model: Pipeline, data: LabelledWindows, *, snr_levels: Sequence[float 
     then the fit on all of it (``model`` is fitted in place). Returns the metrics (macro-F1 per fold, mean and
     spread) and the fold layout."""
     full = training_set(data, snr_levels, seed, noise_draws)
-    features = model.named_steps["features"].fit(full.windows).transform(full.windows)
+    features = feature_step(model).fit(full.windows).transform(full.windows)
     folds = grouped_folds(full, n_folds, cells_per_axis, seed)
     cv = cross_validate(model, full, features, folds)
     regimes = full.regimes

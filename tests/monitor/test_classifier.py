@@ -20,7 +20,9 @@ from monitor.classifier import (
     UNKNOWN,
     RegimeClassifier,
     WindowFeatures,
+    classifier_step,
     classify_window,
+    feature_step,
     load_model,
     make_model,
     model_hash,
@@ -169,13 +171,15 @@ def test_same_data_and_seed_give_the_same_model(labelled, held_out, fitted):
     windows = [labelled.windows[i] for i in test]
     assert model_hash(again) == model_hash(fitted)
     assert np.array_equal(again.predict_proba(windows), fitted.predict_proba(windows))
-    other = small_model().set_params(classifier__min_probability=0.6).fit(data.windows, data.targets)
+    other = small_model()
+    classifier_step(other).set_params(min_probability=0.6)
+    other.fit(data.windows, data.targets)
     assert model_hash(other) != model_hash(fitted)
 
 
 def test_lightgbm_answers_through_its_booster_with_its_own_probabilities(fitted, labelled):
-    clf = fitted.named_steps["classifier"]
-    X = fitted.named_steps["features"].transform(labelled.windows)
+    clf = classifier_step(fitted)
+    X = feature_step(fitted).transform(labelled.windows)
     usable = ~np.all(np.isnan(X), axis=1)
     assert usable.sum() >= 10
     np.testing.assert_array_equal(clf.predict_proba(X)[usable, :-1], clf.estimator_.predict_proba(X[usable]))

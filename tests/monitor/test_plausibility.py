@@ -7,11 +7,22 @@ import numpy as np
 import pytest
 from synthetic import PHASE_SHIFTS, motor_signals
 
+from monitor.analysis import current_spectrum, estimate_speed
+from monitor.features import CurrentFeatures
 from monitor.plausibility import PLAUSIBILITY_CODES, plausibility
 from monitor.window import Window
 from sim.sensor import SensorModel
 
 T = np.arange(10000)[:, None] / 1e4
+FEATURES = CurrentFeatures()
+
+
+def check(window):
+    """The plausibility verdict after the analysis that feeds it (spectrum, speed, features), with no quality
+    gate before it: the windows here are what the gate may refuse first."""
+    spec = current_spectrum(window)
+    speed = estimate_speed(window, spec)
+    return plausibility(window, speed, FEATURES.window_features(window, spec, speed))
 
 
 def unlike(asset):
@@ -32,7 +43,7 @@ def unlike(asset):
     ("60 Hz supply", {"supply_frequency_off"}),
 ])
 def test_windows_unlike_a_motor_are_named(asset, name, expected):
-    verdict = plausibility(unlike(asset)[name])
+    verdict = check(unlike(asset)[name])
     assert not verdict.ok
     assert expected <= set(verdict.codes) <= set(PLAUSIBILITY_CODES), verdict.to_dict()
 
@@ -44,15 +55,15 @@ def test_simulated_and_synthetic_motor_windows_are_plausible(sim_runs, make_wind
             sw = sensor.windows(run.i_abc_a, run.v_ll_v, run.fs_hz, np.random.default_rng(2))[0]
             for voltage in (sw.voltage_v, None):
                 for current in (sw.current_a, sw.current_a[:, 0]):
-                    verdict = plausibility(Window(current, voltage, sw.fs_hz, asset))
+                    verdict = check(Window(current, voltage, sw.fs_hz, asset))
                     assert verdict.ok, verdict.to_dict()
     for slip in (0.001, 0.05, 0.2):
-        assert plausibility(make_window(slip=slip, snr_db=60)).ok
+        assert check(make_window(slip=slip, snr_db=60)).ok
 
 
 def test_current_and_circuit_out_of_the_assets_range(make_window):
     w = make_window(slip=0.04)
-    over = plausibility(dataclasses.replace(w, current_a=8 * w.current_a))  # far beyond breakdown
+    over = check(dataclasses.replace(w, current_a=8 * w.current_a))  # far beyond breakdown
     assert "current_out_of_range" in over.codes and "circuit_mismatch" in over.codes
-    swapped = plausibility(dataclasses.replace(w, voltage_v=-w.voltage_v))  # generating, by the wiring
+    swapped = check(dataclasses.replace(w, voltage_v=-w.voltage_v))  # generating, by the wiring
     assert swapped.codes == ("circuit_mismatch",)

@@ -7,13 +7,20 @@ import numpy as np
 import pytest
 from synthetic import motor_signals
 
+from monitor.analysis import window_rows
+from monitor.classifier import WindowFeatures
 from monitor.quality import REASON_CODES, QualityLimits, assess
 from monitor.window import Window
 from sim.sensor import SensorModel
 
 
+def gate(window, **limits):
+    """The gate's verdict as the window's analysis gives it (rows, then the spectrum, then the gate)."""
+    return WindowFeatures(quality_limits=QualityLimits(**limits)).analyse(window).quality
+
+
 def codes(window, **limits) -> tuple[str, ...]:
-    verdict = assess(window, QualityLimits(**limits))
+    verdict = gate(window, **limits)
     assert verdict.ok == (not verdict.codes) and set(verdict.codes) <= set(REASON_CODES)
     assert all(r.message for r in verdict.reasons)
     return verdict.codes
@@ -30,7 +37,13 @@ def test_good_windows_pass(make_window, sim_windows, sim_runs, asset):
         adc = SensorModel(adc_bits=bits, current_range_a=50.0, voltage_range_v=800.0, current_snr_db=snr_db)
         sw = adc.windows(run.i_abc_a, run.v_ll_v, run.fs_hz, np.random.default_rng(seed))[0]
         assert codes(Window(sw.current_a, sw.voltage_v, sw.fs_hz, asset)) == (), (bits, snr_db, seed)
-    assert assess(make_window()).to_dict() == {"ok": True, "reasons": []}
+    assert gate(make_window()).to_dict() == {"ok": True, "reasons": []}
+
+
+def test_the_spectral_checks_need_the_spectrum(make_window):
+    w = make_window()
+    with pytest.raises(ValueError, match="spectrum"):
+        assess(w, window_rows(w), None)
 
 
 def test_non_finite_is_reported_alone(make_window):
@@ -39,7 +52,7 @@ def test_non_finite_is_reported_alone(make_window):
     current[100, 1] = np.nan
     voltage = w.voltage_v.copy()
     voltage[5:7, 0] = np.inf
-    verdict = assess(dataclasses.replace(w, current_a=current, voltage_v=voltage))
+    verdict = gate(dataclasses.replace(w, current_a=current, voltage_v=voltage))
     assert verdict.codes == ("non_finite", "non_finite")
     assert "1 current samples" in verdict.reasons[0].message and "2 voltage samples" in verdict.reasons[1].message
 
@@ -52,7 +65,7 @@ def test_too_short(make_window):
 
 def test_sample_rate_too_low_for_the_mesh_lines(make_window):
     # f_s + 2 f_mesh at synchronous speed = 50 + 2 × 700 Hz: needs 3625 Hz at 80 % of Nyquist.
-    verdict = assess(make_window(fs_hz=3000.0))
+    verdict = gate(make_window(fs_hz=3000.0))
     assert verdict.codes == ("sample_rate_too_low",) and "3625 Hz" in verdict.reasons[0].message
     assert codes(make_window(fs_hz=4000.0)) == ()
 
@@ -81,7 +94,7 @@ def test_no_fundamental_and_wrong_supply_frequency(asset):
     noise = np.random.default_rng(0).standard_normal((10000, 3))
     assert codes(Window(noise, None, 1e4, asset)) == ("no_fundamental",)
     current, voltage, _ = motor_signals(f0_hz=60.0)
-    verdict = assess(Window(current, voltage, 1e4, asset))
+    verdict = gate(Window(current, voltage, 1e4, asset))
     assert verdict.codes == ("wrong_supply_frequency",) and "60.00 Hz" in verdict.reasons[0].message
     current, voltage, _ = motor_signals(f0_hz=51.0)  # within 5 %
     assert codes(Window(current, voltage, 1e4, asset)) == ()
