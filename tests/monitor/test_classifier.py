@@ -223,14 +223,16 @@ def test_grouped_folds_never_split_a_point(labelled):
 
 
 def test_classify_cli_run_folder(model_file, sim_runs, tmp_path, capsys):
+    """A simulated run folder (20 kHz, decimated to the model's 10 kHz) at a point the labeller calls chaotic:
+    classified chaotic, as its JSON says."""
     run = sim_runs["chaotic"]
     folder = tmp_path / "run"
     folder.mkdir()
     np.savez(folder / "signals.npz", i_abc_a=run.i_abc_a, v_ll_v=run.v_ll_v, fs_hz=run.fs_hz)
     assert main(["classify", "--model", str(model_file), str(folder), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["label"] in (*CLASSES, UNKNOWN) and out["quality"]["ok"]
-    assert set(out["probabilities"]) == {*CLASSES, UNKNOWN}
+    assert (out["label"], out["status"]) == ("chaotic", "classified") and out["quality"]["ok"], out
+    assert set(out["probabilities"]) == {*CLASSES, UNKNOWN} and out["period"] is None
 
 
 def test_classify_cli_npy_with_fs(model_file, labelled, tmp_path, capsys):
