@@ -19,7 +19,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as the target says
 import numpy as np  # noqa: E402
 import scipy.fft  # noqa: E402
 
-from monitor.analysis import current_spectrum, estimate_speed  # noqa: E402
+from monitor.analysis import current_spectrum, estimate_speed, window_rows  # noqa: E402
 from monitor.classifier import classifier_step, classify_window, feature_step, load_model  # noqa: E402
 from monitor.features import CurrentFeatures  # noqa: E402
 from monitor.models import DEFAULT_MODEL  # noqa: E402
@@ -50,12 +50,12 @@ def main(model_path: Path) -> None:
     row = features.transform([w])
     head = classifier_step(model)
     x = np.ascontiguousarray(w.phases.T)
-    spec = current_spectrum(w)
+    spec = current_spectrum(w, window_rows(w))
     speed = estimate_speed(w, spec)
     values = features.analyse(w).features
     cases = {
         "reference: rfft of 3 x 10000 samples": lambda: scipy.fft.rfft(x),
-        "  current spectrum": lambda: current_spectrum(w),
+        "  current spectrum": lambda: current_spectrum(w, window_rows(w)),
         "  quality gate (spectrum given)": lambda: assess(w, spec.rows, spec),
         "  speed estimate": lambda: estimate_speed(w, spec),
         "  current features (spectrum, speed given)": lambda: CurrentFeatures().window_features(w, spec, speed),

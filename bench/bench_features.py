@@ -13,7 +13,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as the target says
 
 import numpy as np  # noqa: E402
 
-from monitor.analysis import current_spectrum, estimate_speed  # noqa: E402
+from monitor.analysis import current_spectrum, estimate_speed, window_rows  # noqa: E402
 from monitor.features import CurrentFeatures  # noqa: E402
 from monitor.plausibility import plausibility  # noqa: E402
 from monitor.quality import assess  # noqa: E402
@@ -53,11 +53,11 @@ def main() -> None:
     }
     print(f"window: {sw.current_a.shape[0]} samples at {sw.fs_hz:g} Hz, {fe.get_feature_names_out().size} features")
     w = cases["three phases + voltage"]
-    spec = current_spectrum(w)
+    spec = current_spectrum(w, window_rows(w))
     speed = estimate_speed(w, spec)
     values = fe.window_features(w, spec, speed)
     timed = {**{f"features, {label}": (lambda w=w: fe.transform([w])) for label, w in cases.items()},
-             "  current_spectrum": lambda: current_spectrum(w),
+             "  current_spectrum": lambda: current_spectrum(w, window_rows(w)),
              "  estimate_speed (power)": lambda: estimate_speed(w, spec),
              "  quality gate assess (rows, spectrum given)": lambda: assess(w, spec.rows, spec),
              "  plausibility (speed, features given)": lambda: plausibility(w, speed, values)}

@@ -129,14 +129,13 @@ def window_rows(window: Window) -> WindowRows:
     return WindowRows(current, current_stats, voltage, voltage_stats)
 
 
-def current_spectrum(window: Window, rows: WindowRows | None = None) -> CurrentSpectrum:
-    """Spectrum of the window's current (``rows``: its :func:`window_rows`, if made already; finite); the
-    fundamental is its strongest line within SUPPLY_SEARCH of the asset's nominal supply frequency (whatever
+def current_spectrum(window: Window, rows: WindowRows) -> CurrentSpectrum:
+    """Spectrum of the window's current from its :func:`window_rows` (finite: the quality gate names what is
+    not); the fundamental is its strongest line within SUPPLY_SEARCH of the asset's nominal supply frequency (whatever
     else dominates, e.g. in white noise, is not a supply).
 
     With three phases the Park modulus, less its mean, is transformed in the same FFT call as the phases: the
     FFT runs rows in pairs, so the fourth row adds under a tenth to the three's time, against half of it alone."""
-    rows = window_rows(window) if rows is None else rows
     if not rows.finite:
         raise ValueError("the window has non-finite samples: no spectrum (the quality gate says which)")
     buffer, x = rows.current, rows.phases

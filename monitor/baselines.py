@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.signal import find_peaks
 
-from monitor.analysis import TINY, current_spectrum, estimate_speed
+from monitor.analysis import TINY, current_spectrum, estimate_speed, window_rows
 from monitor.classifier import UNKNOWN, WindowFeatures
 from monitor.window import Window
 from sim.regimes import K_CHAOS_MIN, zero_one_test
@@ -27,7 +27,7 @@ from sim.regimes import K_CHAOS_MIN, zero_one_test
 def strobed_modulus(window: Window) -> np.ndarray:
     """The current's modulus (Park vector with three phases, envelope of phase a alone) interpolated once per
     estimated mesh period."""
-    spec = current_spectrum(window)
+    spec = current_spectrum(window, window_rows(window))
     fm = window.asset.mesh_frequency_hz(estimate_speed(window, spec).speed_rpm)
     modulus = spec.modulus
     t = np.arange(modulus.size) / window.fs_hz
@@ -53,7 +53,7 @@ def peak_levels(window: Window, features: WindowFeatures) -> np.ndarray:
     """Levels (dB re the mean modulus) of the demodulated spectrum's peaks from the floor band's low edge to
     2.25 f_mesh (peaks at least the line search width apart)."""
     fe = features._features
-    spec = current_spectrum(window)
+    spec = current_spectrum(window, window_rows(window))
     fm = window.asset.mesh_frequency_hz(estimate_speed(window, spec).speed_rpm)
     db = 10 * np.log10(np.maximum(spec.demodulated_power_rel[0], TINY))
     lo, hi = int(np.ceil(fe.floor_band_hz[0] / spec.df_hz)), int(2.25 * fm / spec.df_hz)

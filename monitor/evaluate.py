@@ -26,7 +26,7 @@ from sklearn.base import clone
 from sklearn.metrics import confusion_matrix, f1_score
 from sklearn.pipeline import Pipeline
 
-from monitor.analysis import current_spectrum, noise_floor_db
+from monitor.analysis import current_spectrum, noise_floor_db, window_rows
 from monitor.baselines import VisualRule, peak_levels, zero_one_labels
 from monitor.classifier import CLASSES, UNKNOWN, classifier_step, feature_step, reported_period, split_targets
 from monitor.features import line_names
@@ -212,7 +212,7 @@ def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[f
                 reported[i] = reported_period(heads[k], fe, X[i], X[i: i + 1])[0] or 0
         zero_one, samples = zero_one_labels(s.windows, usable, seed)
         conf, correct = _confidence(proba, classes, regime)
-        floors = np.array([noise_floor_db(current_spectrum(w), w.fs_hz) for w in s.windows])
+        floors = np.array([noise_floor_db(current_spectrum(w, window_rows(w)), w.fs_hz) for w in s.windows])
         report["snr"][_name(snr)] = {
             "windows": len(s), "usable": int(usable.sum()),
             "noise_floor_db_expected": None if snr is None else -snr - 35.0,

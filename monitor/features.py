@@ -52,6 +52,7 @@ from monitor.analysis import (
     estimate_speed,
     median_levels_db,
     noise_floor_db,
+    window_rows,
 )
 from monitor.kernels import entropy_flatness, incommensurate_line, line_levels_db, peak_powers
 from monitor.window import Window
@@ -115,7 +116,7 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
                 raise TypeError(f"X[{i}] is a {type(w).__name__}; CurrentFeatures takes monitor.window.Window objects")
         out = np.empty((len(windows), len(self.get_feature_names_out())))
         for i, w in enumerate(windows):
-            spec = current_spectrum(w)
+            spec = current_spectrum(w, window_rows(w))
             out[i] = self.window_features(w, spec, estimate_speed(w, spec))
         return out
 

@@ -16,7 +16,7 @@ from sklearn.utils.estimator_checks import (
     check_set_params,
 )
 
-from monitor.analysis import current_spectrum, estimate_speed
+from monitor.analysis import current_spectrum, estimate_speed, window_rows
 from monitor.features import CurrentFeatures
 
 FEATURES = CurrentFeatures()
@@ -43,11 +43,11 @@ def test_supply_frequency_and_slip_are_exact_on_the_t_circuit(make_window, f0_hz
 
 def test_speed_from_current_alone_and_from_a_speed_input(make_window):
     by_current = make_window(slip=0.05, with_voltage=False, am=AM)
-    spec = current_spectrum(by_current)
+    spec = current_spectrum(by_current, window_rows(by_current))
     est = estimate_speed(by_current, spec)
     assert est.source == "current" and est.slip == pytest.approx(0.05, abs=1e-4)
     powered = make_window(slip=0.05, am=AM)
-    est = estimate_speed(powered, current_spectrum(powered))
+    est = estimate_speed(powered, current_spectrum(powered, window_rows(powered)))
     assert est.source == "power" and est.reactance_ratio == pytest.approx(1.0, abs=1e-6)
     assert est.voltage_v == pytest.approx(380.0, rel=1e-6)
     told = make_window(slip=0.05, with_voltage=False, speed_rpm=1400.0)

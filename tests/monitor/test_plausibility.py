@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from synthetic import PHASE_SHIFTS, motor_signals
 
-from monitor.analysis import current_spectrum, estimate_speed
+from monitor.analysis import current_spectrum, estimate_speed, window_rows
 from monitor.features import CurrentFeatures
 from monitor.plausibility import PLAUSIBILITY_CODES, plausibility
 from monitor.window import Window
@@ -20,7 +20,7 @@ FEATURES = CurrentFeatures()
 def check(window):
     """The plausibility verdict after the analysis that feeds it (spectrum, speed, features), with no quality
     gate before it: the windows here are what the gate may refuse first."""
-    spec = current_spectrum(window)
+    spec = current_spectrum(window, window_rows(window))
     speed = estimate_speed(window, spec)
     return plausibility(window, speed, FEATURES.window_features(window, spec, speed))
 
