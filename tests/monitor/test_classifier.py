@@ -26,6 +26,7 @@ from monitor.classifier import (
     load_model,
     make_model,
     model_hash,
+    reported_period,
     save_model,
     split_targets,
     target,
@@ -355,3 +356,23 @@ def test_bad_sample_weight_is_refused():
     for bad in (np.ones(5), np.array([1, 1, 1, 1, 1, -1.0]), np.array([1, 1, 1, 1, 1, np.nan])):
         with pytest.raises(ValueError, match="sample_weight"):
             RegimeClassifier().fit(X, y, sample_weight=bad)
+
+
+def test_a_period_is_reported_only_where_its_line_stands_above_the_noise():
+    """n = 2 from a confident period classifier: reported when the stronger f_s ± f_mesh/2 line stands
+    PERIOD_MARGIN_DB above the noise floor, else None with the reason; n = 1 needs no line."""
+    step = WindowFeatures()
+    names = list(step.get_feature_names_out())
+    rng = np.random.default_rng(0)
+    X = rng.standard_normal((80, len(names)))
+    clf = RegimeClassifier(HistGradientBoostingClassifier(max_iter=20)).fit(
+        X, np.where(X[:, 0] > 0, "periodic:2", "periodic:1"))
+    row = X[np.argmax(X[:, 0])].copy()
+    below, above = (names.index(n) for n in ("line_fs-1/2fm_db", "line_fs+1/2fm_db"))
+    row[names.index("floor_noise_db")], row[below], row[above] = -100.0, -95.0, -89.0
+    assert reported_period(clf, step, row, row[None, :]) == (2, ())
+    row[above] = -91.0
+    period, (why,) = reported_period(clf, step, row, row[None, :])
+    assert period is None and why.code == "period_undetectable" and "f_mesh/2" in why.message
+    one = X[np.argmin(X[:, 0])]
+    assert reported_period(clf, step, one, one[None, :]) == (1, ())

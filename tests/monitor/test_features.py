@@ -17,7 +17,7 @@ from sklearn.utils.estimator_checks import (
 )
 
 from monitor.analysis import current_spectrum, estimate_speed, window_rows
-from monitor.features import CurrentFeatures
+from monitor.features import SUPPLY_FEATURES, CurrentFeatures, line_names
 
 FEATURES = CurrentFeatures()
 NAMES = list(FEATURES.get_feature_names_out())
@@ -190,3 +190,12 @@ def test_octave_margins_place_a_broadband_floor_in_its_octave(make_window):
 def test_an_octave_above_the_usable_band_is_nan(make_window):
     x = features(make_window(am=AM, snr_db=50.0, fs_hz=2000.0))  # noise band from 500 Hz: no 1000 Hz octave
     assert math.isnan(x["octave_1000hz_margin_db"]) and math.isfinite(x["octave_500hz_margin_db"])
+
+
+def test_every_row_begins_with_the_supply_features():
+    """What monitor.plausibility reads where it reads it, whatever the parameters; line_names names the lines."""
+    for fe in (FEATURES, CurrentFeatures(line_ratios=(0.5, 0.2), octave_centres_hz=(), max_harmonic=5)):
+        names = list(fe.get_feature_names_out())
+        assert names[: len(SUPPLY_FEATURES)] == list(SUPPLY_FEATURES)
+    assert line_names(0.5) == ("line_fs-1/2fm_db", "line_fs+1/2fm_db")
+    assert set(line_names(0.2)) <= set(CurrentFeatures(line_ratios=(0.2,)).get_feature_names_out())
