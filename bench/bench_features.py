@@ -62,7 +62,7 @@ def main() -> None:
              "  quality gate assess (rows, spectrum given)": lambda: assess(w, spec.rows, spec),
              "  plausibility (speed, features given)": lambda: plausibility(w, speed, values)}
     for label, t in interleaved(timed).items():
-        print(f"{label:44s}: median {np.median(t) * 1e3:.3f} ms, best {np.min(t) * 1e3:.3f} ms")
+        print(f"{label:45s}: median {np.median(t) * 1e3:.3f} ms, best {np.min(t) * 1e3:.3f} ms")
 
 
 if __name__ == "__main__":
