@@ -20,10 +20,13 @@ from monitor.classifier import (
     UNKNOWN,
     RegimeClassifier,
     WindowFeatures,
+    classifier_step,
     classify_window,
+    feature_step,
     load_model,
     make_model,
     model_hash,
+    reported_period,
     save_model,
     split_targets,
     target,
@@ -169,13 +172,15 @@ def test_same_data_and_seed_give_the_same_model(labelled, held_out, fitted):
     windows = [labelled.windows[i] for i in test]
     assert model_hash(again) == model_hash(fitted)
     assert np.array_equal(again.predict_proba(windows), fitted.predict_proba(windows))
-    other = small_model().set_params(classifier__min_probability=0.6).fit(data.windows, data.targets)
+    other = small_model()
+    classifier_step(other).set_params(min_probability=0.6)
+    other.fit(data.windows, data.targets)
     assert model_hash(other) != model_hash(fitted)
 
 
 def test_lightgbm_answers_through_its_booster_with_its_own_probabilities(fitted, labelled):
-    clf = fitted.named_steps["classifier"]
-    X = fitted.named_steps["features"].transform(labelled.windows)
+    clf = classifier_step(fitted)
+    X = feature_step(fitted).transform(labelled.windows)
     usable = ~np.all(np.isnan(X), axis=1)
     assert usable.sum() >= 10
     np.testing.assert_array_equal(clf.predict_proba(X)[usable, :-1], clf.estimator_.predict_proba(X[usable]))
@@ -219,14 +224,16 @@ def test_grouped_folds_never_split_a_point(labelled):
 
 
 def test_classify_cli_run_folder(model_file, sim_runs, tmp_path, capsys):
+    """A simulated run folder (20 kHz, decimated to the model's 10 kHz) at a point the labeller calls chaotic:
+    classified chaotic, as its JSON says."""
     run = sim_runs["chaotic"]
     folder = tmp_path / "run"
     folder.mkdir()
     np.savez(folder / "signals.npz", i_abc_a=run.i_abc_a, v_ll_v=run.v_ll_v, fs_hz=run.fs_hz)
     assert main(["classify", "--model", str(model_file), str(folder), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["label"] in (*CLASSES, UNKNOWN) and out["quality"]["ok"]
-    assert set(out["probabilities"]) == {*CLASSES, UNKNOWN}
+    assert (out["label"], out["status"]) == ("chaotic", "classified") and out["quality"]["ok"], out
+    assert set(out["probabilities"]) == {*CLASSES, UNKNOWN} and out["period"] is None
 
 
 def test_classify_cli_npy_with_fs(model_file, labelled, tmp_path, capsys):
@@ -349,3 +356,23 @@ def test_bad_sample_weight_is_refused():
     for bad in (np.ones(5), np.array([1, 1, 1, 1, 1, -1.0]), np.array([1, 1, 1, 1, 1, np.nan])):
         with pytest.raises(ValueError, match="sample_weight"):
             RegimeClassifier().fit(X, y, sample_weight=bad)
+
+
+def test_a_period_is_reported_only_where_its_line_stands_above_the_noise():
+    """n = 2 from a confident period classifier: reported when the stronger f_s ± f_mesh/2 line stands
+    PERIOD_MARGIN_DB above the noise floor, else None with the reason; n = 1 needs no line."""
+    step = WindowFeatures()
+    names = list(step.get_feature_names_out())
+    rng = np.random.default_rng(0)
+    X = rng.standard_normal((80, len(names)))
+    clf = RegimeClassifier(HistGradientBoostingClassifier(max_iter=20)).fit(
+        X, np.where(X[:, 0] > 0, "periodic:2", "periodic:1"))
+    row = X[np.argmax(X[:, 0])].copy()
+    below, above = (names.index(n) for n in ("line_fs-1/2fm_db", "line_fs+1/2fm_db"))
+    row[names.index("floor_noise_db")], row[below], row[above] = -100.0, -95.0, -89.0
+    assert reported_period(clf, step, row, row[None, :]) == (2, ())
+    row[above] = -91.0
+    period, (why,) = reported_period(clf, step, row, row[None, :])
+    assert period is None and why.code == "period_undetectable" and "f_mesh/2" in why.message
+    one = X[np.argmin(X[:, 0])]
+    assert reported_period(clf, step, one, one[None, :]) == (1, ())
