@@ -7,8 +7,8 @@ SNR. Layout of ``DIR`` (a contract: columns and arrays may be added, none rename
 - ``dataset.json``: the generation config, the preset (name, version, sha256), the :class:`sim.asset.Asset`
   fields, the environment (git revision, library versions) and, once complete, the class counts;
 - ``points/<point_id>.json`` (+ ``.npz``, float32 windows): one file pair per finished point, each written
-  atomically (temp file + rename, the ``.npz`` first, so a ``.json`` means the point is done). A rerun of the
-  same command skips them: an interrupted run continues where it stopped;
+  atomically by :mod:`sim.jobs` (temp file + rename, the ``.npz`` first, so a ``.json`` means the point is done).
+  A rerun of the same command skips them: an interrupted run continues where it stopped;
 - ``manifest.parquet``: one row per window (a failed point: one row without signals, ``array_index`` <NA>);
 - ``signals.zarr``: arrays ``current_a`` and ``voltage_v``, float32 (n_windows, n_samples, 3), one chunk per
   window. Both are consolidated from ``points/`` once every point is done; the manifest is written last, so
@@ -29,22 +29,20 @@ import shutil
 import tempfile
 import time
 from collections import Counter
-from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, fields, replace
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from sim import jobs
 from sim.asset import Asset
 from sim.labels import LABEL_SOLVER, LabelOptions, label_run
 from sim.params import OperatingPoint, ParameterError
 from sim.presets import get_preset
 from sim.records import atomic_write, environment
 from sim.sensor import SensorModel, edge_samples
-from sim.sweep import KNOBS, label_record, stop_pool
+from sim.sweep import KNOBS, label_record
 
 FORMAT = "epg-dataset/1"
 DESCRIPTION, MANIFEST, SIGNALS, POINTS = "dataset.json", "manifest.parquet", "signals.zarr", "points"
@@ -150,6 +148,11 @@ class PointTask:
     snr_db: tuple[float | None, ...]  # per window
     window_seeds: tuple[int, ...]  # per window
     design_round: int = 0  # 0: the base design; k: refinement round k
+
+    @property
+    def key(self) -> str:
+        """The point's file name under ``points/`` (:mod:`sim.jobs`)."""
+        return self.point_id
 
 
 def _sensor(base: SensorModel, snr_db: float | None) -> SensorModel:
@@ -259,46 +262,6 @@ def compute_point(task: PointTask) -> tuple[dict, dict[str, np.ndarray]]:
     return record, arrays
 
 
-def _store_point(points: Path, record: dict, arrays: dict[str, np.ndarray]) -> None:
-    """Arrays first, record last: a point counts as done once its ``.json`` exists, and then its data are whole."""
-    pid = record["point_id"]
-    if arrays:
-        atomic_write(points / f"{pid}.npz", lambda f: np.savez(f, **arrays), binary=True)
-    atomic_write(points / f"{pid}.json", lambda f: json.dump(record, f, default=float), binary=False)
-
-
-def _results(tasks: list[PointTask], workers: int, scheduler: str | None) -> Iterator[tuple[dict, dict]]:
-    """Points as they finish: in this process (1 worker), in a local process pool, or on a Dask cluster. The
-    workers only compute; this process writes, so a cluster needs no shared file system."""
-    if scheduler is not None:
-        yield from _dask_results(tasks, scheduler)
-    elif workers == 1:
-        yield from map(compute_point, tasks)
-    else:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
-        try:
-            for f in as_completed([pool.submit(compute_point, t) for t in tasks]):
-                yield f.result()
-        except BaseException:  # also the generator's close when storing a point failed
-            stop_pool(pool)
-            raise
-        pool.shutdown()
-
-
-def _dask_results(tasks: list[PointTask], address: str) -> Iterator[tuple[dict, dict]]:
-    from dask.distributed import Client
-    from dask.distributed import as_completed as dask_completed
-
-    try:
-        client = Client(address, timeout=10)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise ParameterError(f"cannot connect to the Dask scheduler at {address!r}: {exc}") from None
-    with client:
-        for f in dask_completed(client.map(compute_point, tasks, pure=False)):
-            yield f.result()
-            f.release()
-
-
 @dataclass(frozen=True)
 class Report:
     """What a run did: points in the job, computed in this run, windows, wall time, points per regime."""
@@ -314,13 +277,12 @@ def generate(config: DatasetConfig, out: Path, *, workers: int = 2, scheduler: s
              quiet: bool = False) -> Report:
     """Run (or resume) a dataset job into ``out`` — the base design, then the refinement rounds, each planned
     from the records so far — and consolidate the manifest and the signals."""
-    if not 1 <= workers <= 256:
-        raise ParameterError(f"workers = {workers} must be in [1, 256]")
+    jobs.check_workers(workers)
     out = Path(out)
     points = out / POINTS
     points.mkdir(parents=True, exist_ok=True)
-    _check_or_describe(out, config)
-    _remove_temporaries(out)
+    jobs.claim(out / DESCRIPTION, _description(config, None), what="dataset", compare=("config", "preset"), indent=2)
+    jobs.remove_temporaries(out, (DESCRIPTION, MANIFEST, SIGNALS))
     t0 = time.perf_counter()
     tasks, records, batch, computed = [], [], plan(config), 0
     for design_round in range(1, config.refine_rounds + 2):
@@ -343,12 +305,11 @@ def _run(tasks: list[PointTask], points: Path, workers: int, scheduler: str | No
     """Compute and store the tasks not yet on disk; how many were computed."""
     from tqdm import tqdm
 
-    todo = [t for t in tasks if not (points / f"{t.point_id}.json").exists()]
-    with tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="pt", disable=True if quiet else None) as bar:
-        for record, arrays in _results(todo, workers, scheduler):
-            _store_point(points, record, arrays)
+    todo = sum(not jobs.done(points, t.key) for t in tasks)
+    with tqdm(total=len(tasks), initial=len(tasks) - todo, unit="pt", disable=True if quiet else None) as bar:
+        for _ in jobs.run_points(compute_point, tasks, points, workers=workers, scheduler=scheduler):
             bar.update(1)
-    return len(todo)
+    return todo
 
 
 def _description(config: DatasetConfig, counts: dict | None) -> dict:
@@ -358,26 +319,6 @@ def _description(config: DatasetConfig, counts: dict | None) -> dict:
             "preset": {"name": preset.name, "version": preset.version, "sha256": preset.sha256},
             "asset": asset.to_dict(),
             "environment": environment(LIBRARIES), "counts": counts}
-
-
-def _check_or_describe(out: Path, config: DatasetConfig) -> None:
-    """Refuse a folder that holds another job (a different config or preset); describe a new one."""
-    path = out / DESCRIPTION
-    new = _description(config, None)
-    if path.exists():
-        stored = json.loads(path.read_text())
-        new_config = json.loads(json.dumps(new["config"]))
-        if stored.get("config") != new_config or stored.get("preset") != new["preset"]:
-            raise ParameterError(f"{out} holds a different dataset (see {path}); choose another --out")
-        return
-    atomic_write(path, lambda f: json.dump(new, f, indent=2), binary=False)
-
-
-def _remove_temporaries(out: Path) -> None:
-    """Temp files of a killed run (never renamed into place, so never read) go before a new run starts."""
-    ours = [p for name in (DESCRIPTION, MANIFEST, SIGNALS) for p in out.glob(f".{name}.*")]
-    for tmp in [*ours, *(out / POINTS).glob(".*")]:
-        shutil.rmtree(tmp) if tmp.is_dir() else tmp.unlink()
 
 
 def _consolidate(out: Path, config: DatasetConfig, records: list[dict]) -> None:

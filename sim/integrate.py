@@ -272,10 +272,11 @@ def solve(
     rtol: np.ndarray,
     atol: np.ndarray,
     h_max: float,
-    sample_dt: float,
+    sample_dt: float | None,
     sample_from: float | None = None,
     section_from: float | None = None,
     section_capacity: int = 0,
+    stop_when_full: bool = False,
     first_step: float | None = None,
     fixed_step: float = 0.0,
     chunk: float | None = None,
@@ -283,16 +284,24 @@ def solve(
 ) -> Trajectory:
     """Drive a :func:`make_dopri5` integrator from ``t0`` to ``t1`` in chunks.
 
+    ``sample_dt`` None records no samples (a return map needs only the section). With ``stop_when_full`` the
+    run ends on the section event that fills the ``section_capacity`` buffer: ``y_end`` and ``t_end_s`` are
+    that event's state and time (capacity 1: the next return of a Poincaré map), or ``t1``'s if none came.
     ``on_chunk(t, y)`` is called after each chunk (progress bars, stop conditions); returning False stops the
     run early and the partial trajectory is returned. A solver failure also returns what was computed.
     """
     if not t1 > t0:
         raise ValueError(f"t1 must exceed t0 (t0={t0}, t1={t1})")
-    if sample_dt <= 0:
+    if sample_dt is not None and sample_dt <= 0:
         raise ValueError(f"sample_dt must be > 0, got {sample_dt}")
+    if stop_when_full and section_capacity < 1:
+        raise ValueError("stop_when_full needs a section buffer (section_capacity >= 1)")
     t0, t1 = float(t0), float(t1)
     ts0 = t0 if sample_from is None else float(sample_from)
-    n_samples = max(0, int(np.floor((t1 - ts0) / sample_dt + 1e-9)) + 1)
+    if sample_dt is None:
+        n_samples, sample_dt = 0, 1.0  # the integrator's sample grid, never reached with no rows to fill
+    else:
+        n_samples = max(0, int(np.floor((t1 - ts0) / sample_dt + 1e-9)) + 1)
     y_out = np.full((n_samples, y0.size), np.nan)
     sec_t = np.empty(section_capacity)
     sec_y = np.empty((section_capacity, y0.size))
@@ -309,10 +318,10 @@ def solve(
             t_stop = t1
         status, t, y, h, k, n_sec, a, r, f = integrate(
             y, t, t_stop, p, rtol, atol, h, h_max, fixed_step, ts0, sample_dt, k, y_out,
-            t_sec_from, sec_t, sec_y, n_sec, False,
+            t_sec_from, sec_t, sec_y, n_sec, stop_when_full,
         )
         n_acc, n_rej, n_rhs = n_acc + a, n_rej + r, n_rhs + f
-        if status != STATUS_OK:
+        if status != STATUS_OK or (stop_when_full and n_sec >= section_capacity):
             break
         if on_chunk is not None and on_chunk(t, y) is False:
             break

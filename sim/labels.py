@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.integrate import STATUS_OK
+from sim.integrate import solve
 from sim.params import OperatingPoint, ParameterError, Preset
 from sim.regimes import (
     MIN_POINTS,
@@ -31,7 +31,7 @@ from sim.simulate import (
     SolverOptions,
     build,
     integrate_gear,
-    simulate,
+    simulate_model,
     state_scales,
     tolerances,
 )
@@ -123,17 +123,15 @@ def section_map_lyapunov(model: Model, y_section: np.ndarray, n_returns: int, *,
     direction = np.zeros_like(y_section)
     direction[keep] = rng.standard_normal(keep.sum())
     direction /= np.linalg.norm(direction[keep])
-    sec_t, sec_y = np.empty(1), np.empty((1, y_section.size))
-    no_samples = np.empty((0, y_section.size))
     skip = 0.25 * model.mesh_period_s  # a start on the section is not a return
 
     def next_return(y: np.ndarray) -> np.ndarray:
-        status, _, y_next, *_ = integrate_gear(y, 0.0, 10.0 * model.mesh_period_s, model.system, r, a,
-                                               h_max / 4, h_max, 0.0, 0.0, 1.0, 0, no_samples, skip, sec_t, sec_y,
-                                               0, True)
-        if status != STATUS_OK:
+        traj = solve(integrate_gear, y, 0.0, 10.0 * model.mesh_period_s, model.system, rtol=r, atol=a, h_max=h_max,
+                     sample_dt=None, section_from=skip, section_capacity=1, stop_when_full=True,
+                     first_step=h_max / 4)
+        if not traj.ok:
             raise FloatingPointError("the solver failed while estimating the Lyapunov exponent")
-        return y_next
+        return traj.y_end
 
     a_state = y_section.copy()
     b_state = a_state + perturbation * direction * np.where(keep, scale, 0.0)
@@ -176,7 +174,8 @@ def label_run(
     op = OperatingPoint() if op is None else op
     options = LabelOptions() if options is None else options
     solver = LABEL_SOLVER if solver is None else solver
-    period = build(preset, op, seed=seed).mesh_period_s
+    model = build(preset, op, seed=seed)
+    period = model.mesh_period_s
     transient = options.transient_s + options.transient_mesh_periods * period
     # Margin for speed droop: a violent attractor dissipates enough in the gear to slow the motor by ~5 %.
     duration = (options.section_points + 2) * period * 1.15
@@ -184,7 +183,7 @@ def label_run(
     start, extensions = y0, 0
     t0 = time.perf_counter()
     while True:
-        result = simulate(preset, op, duration_s=duration, transient_s=transient, seed=seed, options=solver, y0=start)
+        result = simulate_model(model, duration_s=duration, transient_s=transient, options=solver, y0=start)
         if not result.ok:
             raise FloatingPointError(f"run ended early ({result.stats['status']}); no label")
         if result.section_t_s.size < MIN_SHARE_OF_POINTS * options.section_points:

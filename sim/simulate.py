@@ -350,7 +350,23 @@ def simulate(
     progress=None,
     y0: np.ndarray | None = None,
 ) -> SimulationResult:
-    """Integrate past ``transient_s`` and record ``duration_s``; ``progress(t_done, t_total)`` per chunk.
+    """Build the model of ``preset`` at ``op`` and run it (:func:`simulate_model`); ``seed`` perturbs the planets."""
+    model = build(preset, OperatingPoint() if op is None else op, seed=seed)
+    return simulate_model(model, duration_s=duration_s, transient_s=transient_s, options=options, progress=progress,
+                          y0=y0)
+
+
+def simulate_model(
+    model: Model,
+    *,
+    duration_s: float = 2.0,
+    transient_s: float = 1.0,
+    options: SolverOptions | None = None,
+    progress=None,
+    y0: np.ndarray | None = None,
+) -> SimulationResult:
+    """Integrate a built model past ``transient_s`` and record ``duration_s``; ``progress(t_done, t_total)`` per
+    chunk. A caller that runs one model several times (the labeller's extensions) builds it once.
 
     ``y0`` continues from a previous run's end state (sweeps with continuation). A solver failure or a stall
     ends the run early with the data computed so far and says so in ``stats`` and ``events``.
@@ -359,9 +375,7 @@ def simulate(
         raise ParameterError(f"duration_s = {duration_s!r} must be > 0")
     if not transient_s >= 0:
         raise ParameterError(f"transient_s = {transient_s!r} must be >= 0")
-    op = OperatingPoint() if op is None else op
     options = SolverOptions() if options is None else options
-    model = build(preset, op, seed=seed)
     p, ix = model.system, model.index
     rtol, atol = tolerances(model, options.rtol)
     t_end = transient_s + duration_s

@@ -2,8 +2,9 @@
 
 A sweep runs a forward and a backward *continued* branch (each point starts from the previous point's end
 state, so the pair shows hysteresis and coexisting attractors), or, with ``fresh``, independent points from
-the steady state. Every finished point is written at once (JSON + NPZ, atomically) under ``DIR/points``; a
-rerun of the same command skips finished points and continues each branch from its last saved state.
+the steady state. Every finished point is written at once (JSON + NPZ, atomically, by :mod:`sim.jobs`) under
+``DIR/points``; a rerun of the same command skips finished points and continues each branch from its last saved
+state.
 """
 
 from __future__ import annotations
@@ -12,17 +13,15 @@ import csv
 import json
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
+from sim import jobs
 from sim.labels import LabelledRun, LabelOptions, label_run, section_points
 from sim.params import OperatingPoint, ParameterError
 from sim.presets import resolve
-from sim.records import atomic_write
 from sim.simulate import summary
 from sim.spectrum import line_level_db, spectrum_db
 
@@ -67,24 +66,21 @@ class PointTask:
     seed: int
 
 
-def evaluate(task: PointTask, y0: np.ndarray | None, out: Path) -> np.ndarray | None:
-    """Label one point, write its record and section values; return the end state (for continuation)."""
+def compute_point(task: PointTask, y0: np.ndarray | None) -> tuple[dict, dict[str, np.ndarray]]:
+    """Label one point (from ``y0``, the previous point's end state, on a continued branch): its record and its
+    arrays, the section values of its observed planet and its end state (what the branch carries on)."""
     record = {"key": task.key, **task.coords, "operating_point": asdict(task.op)}
     t0 = time.perf_counter()
     try:
         lr = label_run(resolve(task.preset), task.op, options=task.options, seed=task.seed, y0=y0)
     except (FloatingPointError, ValueError) as exc:  # no label for this point; the sweep goes on
         record.update(regime="failed", reason=str(exc), wall_s=time.perf_counter() - t0)
-        _write_json(out / f"{task.key}.json", record)
-        return None
+        return record, {}
     r = lr.result
     s = summary(r)
     record.update(**label_record(lr), current_lines_db=current_lines(r, s["mesh_frequency_hz"]),
                   wall_s=time.perf_counter() - t0)
-    pts = section_points(r)
-    _atomic_npz(out / f"{task.key}.npz", section=pts[:, lr.observed_planet], end_state=r.states[-1])
-    _write_json(out / f"{task.key}.json", record)
-    return r.states[-1]
+    return record, {"section": section_points(r)[:, lr.observed_planet], "end_state": r.states[-1]}
 
 
 def label_record(lr: LabelledRun) -> dict:
@@ -115,39 +111,6 @@ def current_lines(result, f_mesh_hz: float) -> dict[str, float]:
     band = (f >= 20) & (f <= 400)
     lines["floor_20_400"] = float(np.median(db[band]))
     return lines
-
-
-def _write_json(path: Path, obj: dict) -> None:
-    atomic_write(path, lambda f: json.dump(obj, f, default=float), binary=False)
-
-
-def _atomic_npz(path: Path, **arrays) -> None:
-    atomic_write(path, lambda f: np.savez(f, **arrays), binary=True)
-
-
-def done(out: Path, key: str) -> bool:
-    return (out / f"{key}.json").exists()
-
-
-def run_branch(tasks: list[PointTask], out: Path) -> int:
-    """Evaluate tasks in order with continuation; resume from the last finished point's end state."""
-    y = None
-    n_new = 0
-    for task in tasks:
-        if done(out, task.key):
-            state = out / f"{task.key}.npz"
-            y = np.load(state)["end_state"] if state.exists() else None
-            continue
-        y = evaluate(task, y, out)
-        n_new += 1
-    return n_new
-
-
-def _run_fresh(task: PointTask, out: Path) -> int:
-    if done(out, task.key):
-        return 0
-    evaluate(task, None, out)
-    return 1
 
 
 @dataclass(frozen=True)
@@ -190,53 +153,24 @@ class SweepSpec:
 
 def run(spec: SweepSpec, out: Path, *, workers: int = 2,
         progress: Callable[[int, int], None] | None = None) -> list[dict]:
-    """Run (or resume) a sweep into ``out``; returns all point records."""
+    """Run (or resume) a sweep into ``out``; returns all point records. A continued sweep's branches are chains
+    (each point starts from its predecessor's end state); a fresh sweep's or a map's points are independent."""
     points = out / "points"
+    jobs.check_workers(workers)
     points.mkdir(parents=True, exist_ok=True)
-    spec_file = out / "sweep.json"
-    spec_dict = json.loads(json.dumps(asdict(spec)))
-    if spec_file.exists():
-        stored = json.loads(spec_file.read_text())
-        if stored != spec_dict:
-            raise ParameterError(f"{out} holds a different sweep (see {spec_file}); choose another --out")
-    else:
-        _write_json(spec_file, spec_dict)
+    jobs.claim(out / "sweep.json", asdict(spec), what="sweep")
     branches = spec.tasks()
-    total = sum(len(t) for t in branches.values())
-
-    def count() -> int:
-        return sum(1 for t in branches.values() for task in t if done(points, task.key))
-
-    ctx = get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
-    try:
-        if spec.fresh or spec.kind == "regime-map":
-            futures = [pool.submit(_run_fresh, task, points) for t in branches.values() for task in t]
-        else:
-            futures = [pool.submit(run_branch, t, points) for t in branches.values()]
-        pending = set(futures)
-        while pending:
-            finished = {f for f in pending if f.done()}
-            for f in finished:
-                f.result()  # a worker's exception surfaces here
-            pending -= finished
-            if progress is not None:
-                progress(count(), total)
-            if pending:
-                time.sleep(0.5)
-    except BaseException:
-        stop_pool(pool)
-        raise
-    pool.shutdown()
+    continued = spec.kind == "bifurcation" and not spec.fresh
+    chains = list(branches.values()) if continued else [[task] for t in branches.values() for task in t]
+    total = sum(len(c) for c in chains)
+    finished = sum(jobs.done(points, task.key) for c in chains for task in c)
+    if progress is not None:
+        progress(finished, total)
+    for _ in jobs.run(compute_point, chains, points, workers=workers, carry="end_state"):
+        finished += 1
+        if progress is not None:
+            progress(finished, total)
     return load_records(out)
-
-
-def stop_pool(pool: ProcessPoolExecutor) -> None:
-    """Interrupted (Ctrl-C, SIGTERM via the CLI) or a worker failed: stop the workers now rather than leave them
-    computing as orphans; finished points are on disk and a rerun resumes from them."""
-    for proc in list(getattr(pool, "_processes", {}).values()):
-        proc.terminate()
-    pool.shutdown(wait=False, cancel_futures=True)
 
 
 def load_sections(out: Path, records: list[dict]) -> dict[str, np.ndarray]:
