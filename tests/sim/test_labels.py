@@ -14,7 +14,7 @@ def test_stable_period_two_reads_periodic_with_a_negative_exponent():
     assert lr.regime.regime == "periodic" and lr.regime.period == 2
     assert lr.regime.lle.value < -0.003 and lr.regime.lle.converged
     assert lr.regime.impact_state == "single_sided"
-    assert lr.to_dict()["observed_planet"] in (1, 2, 3, 4)
+    assert lr.to_dict()["observed_planet"] == int(np.nanargmax(lr.result.load_share)) + 1  # the most loaded
 
 
 def test_chaotic_point_reads_chaotic_with_a_positive_exponent():
@@ -40,8 +40,11 @@ def test_bad_label_options():
         LabelOptions(perturbation=0.5)
 
 
-def test_a_clearance_closed_by_heat_is_labelled():
+def test_a_clearance_closed_by_heat_is_labelled_by_its_contact():
+    """b_sp = 0: the teeth, preloaded by the load (0.84–1.64 µm measured), never separate: no impact; a gap of
+    exactly 0 would make the impact test refuse the series."""
     lr = label_run("steel", OperatingPoint(temperature_rise_c=120.0, wear_um=0.0),
                    options=LabelOptions(section_points=100, lyapunov_returns=0))
     assert lr.result.model.system.b_sp == 0.0
-    assert lr.regime.impact_state in ("no_impact", "single_sided", "double_sided")
+    assert lr.result.deflection_sp_m[:, lr.observed_planet].min() > 0.5e-6
+    assert lr.regime.impact_state == "no_impact"

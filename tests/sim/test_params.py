@@ -1,5 +1,7 @@
 """Parameter validation and presets."""
 
+from dataclasses import replace
+
 import pytest
 
 from sim.params import GearParams, MotorParams, OperatingPoint, ParameterError
@@ -53,10 +55,19 @@ def test_gear_consistency_checks():
         GearParams(mesh_phasing="random")
 
 
-def test_presets_hash_is_stable_and_distinct():
+#: The presets' content hashes as datasets and runs recorded them (paper 0.3, steel 0.2): a change of any
+#: parameter must come with a new preset version and a new value here.
+PRESET_SHA256 = {"paper": "1149940358a3692f17d5fef2940263ad5c0f568244a6814d68332ba1190fa9c9",
+                 "steel": "f829a43e42439097885df4201c2964480e98206fe5cec7ab421922c75dacf7af"}
+
+
+def test_presets_hash_is_pinned_and_covers_the_parameters_only():
     paper, steel = get_preset("paper"), get_preset("steel")
-    assert paper.sha256 == get_preset("paper").sha256
-    assert paper.sha256 != steel.sha256
+    assert {name: get_preset(name).sha256 for name in PRESETS} == PRESET_SHA256
+    assert (paper.version, steel.version) == ("0.3", "0.2")
+    assert replace(paper, name="renamed", description="other words").sha256 == PRESET_SHA256["paper"]
+    wetter = replace(paper, gear=replace(paper.gear, oil_viscosity_mpa_s=paper.gear.oil_viscosity_mpa_s * 1.01))
+    assert wetter.sha256 != PRESET_SHA256["paper"]
     assert set(PRESETS) == {"paper", "steel"}
     # The in-phase planets of decision 9: Z_s/N and Z_r/N integers.
     g = paper.gear

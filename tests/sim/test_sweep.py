@@ -3,11 +3,12 @@
 import json
 from dataclasses import asdict
 
+import numpy as np
 import pytest
 
 from epg.cli import main
 from sim import sweep
-from sim.labels import LabelOptions
+from sim.labels import LabelOptions, label_run
 from sim.params import ParameterError
 
 TINY = asdict(LabelOptions(section_points=100, lyapunov_returns=0, transient_mesh_periods=50, transient_s=0.1,
@@ -24,16 +25,26 @@ def test_branches_run_in_order_and_resume(tmp_path):
     tasks = spec.tasks()
     assert [t.coords["current"] for t in tasks["forward"]] == [20.0, 30.0]
     assert [t.coords["current"] for t in tasks["backward"]] == [30.0, 20.0]
-    records = sweep.run(spec, tmp_path, workers=2)
-    assert len(records) == 4 and {r["direction"] for r in records} == {"forward", "backward"}
-    assert all(r["regime"] in ("periodic", "quasi_periodic", "chaotic", "uncertain") for r in records)
+    records = {r["key"]: r for r in sweep.run(spec, tmp_path, workers=2)}
+    assert sorted(records) == ["backward-0000", "backward-0001", "forward-0000", "forward-0001"]
+    # 20 and 30 A at 10 µm wear are chaotic from either side (K ≈ 0.996, broadband; measured).
+    assert {r["regime"] for r in records.values()} == {"chaotic"}
+    assert {r["impact_state"] for r in records.values()} == {"double_sided"}
     points = tmp_path / "points"
+    # The second forward point is the label of a run from the first one's end state, not from the steady state.
+    with np.load(points / "forward-0000.npz") as z:
+        continued = label_run("paper", tasks["forward"][1].op, options=LabelOptions(**TINY), seed=0, y0=z["end_state"])
+    assert records["forward-0001"]["k_01"] == continued.regime.k_01
+    assert records["forward-0001"]["k_01"] != records["backward-0000"]["k_01"]  # 30 A from the steady state
     kept = (points / "forward-0000.json").stat().st_mtime_ns
     (points / "forward-0001.json").unlink()  # as if interrupted before the last point
     (points / "forward-0001.npz").unlink()
-    again = sweep.run(spec, tmp_path, workers=1)
-    assert len(again) == 4 and (points / "forward-0001.json").exists()
+    again = {r["key"]: r for r in sweep.run(spec, tmp_path, workers=1)}
+    assert again.keys() == records.keys() and (points / "forward-0001.json").exists()
     assert (points / "forward-0000.json").stat().st_mtime_ns == kept
+    # Resumed from the end state stored on disk: the same point as from the one passed on in memory.
+    assert {k: v for k, v in again["forward-0001"].items() if k not in ("wall_s", "timings_s")} == \
+        {k: v for k, v in records["forward-0001"].items() if k not in ("wall_s", "timings_s")}
     assert not list(points.glob(".*"))  # no temporary files left behind
 
 
