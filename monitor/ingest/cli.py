@@ -1,0 +1,206 @@
+"""``epg monitor`` (a live bus) and ``epg replay`` (a recorded log): one ingestion path, registered by
+:mod:`epg.cli` (which owns exit codes: bad input 2, SIGTERM/Ctrl-C 130 after the clean stop)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from monitor.models import DEFAULT_MODEL
+from sim.params import ParameterError
+from sim.presets import PRESETS
+
+
+def add_commands(sub) -> None:
+    """Register ``monitor`` and ``replay`` on ``sub`` (an argparse subparsers action)."""
+    from monitor.ingest.settings import IngestSettings
+
+    settings = IngestSettings()
+    _add_monitor(sub, settings)
+    _add_replay(sub, settings)
+
+
+def _common(p: argparse.ArgumentParser, settings) -> None:
+    p.add_argument("--model", type=Path, default=DEFAULT_MODEL,
+                   help="model file (.skops, its .card.json beside it; the shipped default model)")
+    p.add_argument("--service", metavar="URL", help="classify through the epg serve at URL instead of in-process")
+    p.add_argument("--preset", choices=sorted(PRESETS), help="the assets' machine data from this preset (default: "
+                                                             "the card's)")
+    p.add_argument("--asset-id", type=int, action="append", metavar="A",
+                   help="ingest only asset (node id) A, 0-15; repeatable (default: every asset on the bus)")
+    p.add_argument("--hop", type=float, default=settings.hop_s, metavar="S",
+                   help=f"window hop in s ({settings.hop_s:g}; EPG_CAN_HOP_S)")
+    p.add_argument("--json", action="store_true", help="print JSON (one object per window live; the summary in "
+                                                       "replay)")
+
+
+def _add_monitor(sub, settings) -> None:
+    p = sub.add_parser("monitor", help="classify the waveform streams of a live CAN bus",
+                       description="Reads meter and waveform frames (monitor/ingest/epg.dbc) from a python-can bus "
+                                   "opened for CAN FD, reassembles windows per asset, classifies them and sends "
+                                   "each verdict back as an EPG_Verdict frame. Without --bus, python-can's own "
+                                   "configuration (can.rc, CAN_INTERFACE/CAN_CHANNEL) names the bus.")
+    p.add_argument("--bus", metavar="IFACE:CHANNEL", help="python-can interface and channel, e.g. socketcan:vcan0")
+    p.add_argument("--bitrate", type=int, help="nominal bitrate (bit/s), for interfaces that set it")
+    p.add_argument("--data-bitrate", type=int, help="CAN FD data-phase bitrate (bit/s), for interfaces that set it")
+    p.add_argument("--no-verdict", action="store_true", help="do not send verdict frames")
+    p.add_argument("--stats", type=float, default=settings.stats_every_s, metavar="N",
+                   help="print the counters every N s (0: only at the end)")
+    p.add_argument("--metrics-port", type=int, metavar="PORT", help="serve the counters for Prometheus on PORT")
+    _common(p, settings)
+    p.set_defaults(func=_monitor, settings=settings)
+
+
+def _add_replay(sub, settings) -> None:
+    p = sub.add_parser("replay", help="classify the waveform streams of a recorded CAN log",
+                       description="The same ingestion as epg monitor, on a log python-can reads (.asc .blf .log "
+                                   ".trc .csv; .mf4 with the mf4 extra); a summary of frames, skips, windows and "
+                                   "regimes over time. Sample logs: monitor/ingest/samples/.")
+    p.add_argument("log", type=Path)
+    pace = p.add_mutually_exclusive_group()
+    pace.add_argument("--fast", action="store_true", help="as fast as possible (the default)")
+    pace.add_argument("--realtime", action="store_true", help="at the recorded pace (MessageSync)")
+    pace.add_argument("--speed", type=float, metavar="X", help="X times the recorded pace")
+    p.add_argument("--skip", type=float, default=settings.skip_s, metavar="S",
+                   help=f"paced: skip silences longer than S s, and say so ({settings.skip_s:g})")
+    _common(p, settings)
+    p.set_defaults(func=_replay, settings=settings)
+
+
+def _ingestion(args: argparse.Namespace, on_result=None):
+    """The ingestion for the arguments, and the model hash for the verdict frames."""
+    from monitor.cli import _load_model
+    from monitor.ingest.ingestion import Ingestion, LocalClassifier
+    from monitor.model_card import read_card
+    from sim.asset import Asset
+    from sim.presets import get_preset
+
+    if args.service:
+        card_path = args.model.with_suffix(".card.json")
+        if not card_path.exists():
+            raise ParameterError(f"--model {args.model}: no card {card_path.name} for the model's rate and asset")
+        card = read_card(card_path)
+        classify = _remote(args.service)
+    else:
+        model, card = _load_model(args.model)
+        classify = LocalClassifier(model, card)
+    for a in args.asset_id or ():
+        if not 0 <= a <= 15:
+            raise ParameterError(f"--asset-id {a}: node ids are 0-15")
+    if not args.hop > 0:
+        raise ParameterError(f"--hop must be positive, got {args.hop}")
+    asset = Asset.from_preset(get_preset(args.preset)) if args.preset else Asset.from_dict(card["asset"])
+    ingestion = Ingestion(classify, asset, model_fs_hz=card["sample_rate_hz"], window_s=card["window_s"],
+                          hop_s=args.hop, nodes=set(args.asset_id) if args.asset_id else None, on_result=on_result)
+    return ingestion, card.get("model_hash", "")
+
+
+def _remote(url: str):
+    """``monitor.remote.RemoteClassifier`` (the REST service's client), imported only when asked for."""
+    try:
+        from monitor.remote import RemoteClassifier
+    except ImportError:
+        raise ParameterError("--service: this installation has no monitor.remote (the REST client)") from None
+    return RemoteClassifier(url).classify
+
+
+def line(result: dict) -> str:
+    """One log line per window."""
+    head = f"asset {result['asset']} window {result['window']} t {result['t_start_s']:.3f} s: "
+    p = result["prediction"]
+    if result.get("error"):
+        return head + f"error: {result['error']}"
+    if p is None:
+        return head + "refused: " + "; ".join(f"{r['code']}: {r['message']}" for r in result["refused"])
+    prob = p["probabilities"].get(p["label"])
+    extra = f" p {prob:.2f}" if prob is not None else ""
+    period = f" period {p['period']}" if p.get("period") else ""
+    reasons = "" if p["status"] == "classified" else " (" + "; ".join(r["code"] for r in p["reasons"]) + ")"
+    return head + f"{p['label']} {p['status']}{extra}{period}{reasons}"
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from monitor.ingest.replay import replay
+
+    if args.speed is not None and not args.speed > 0:
+        raise ParameterError(f"--speed must be positive, got {args.speed}")
+    ingestion, _ = _ingestion(args)
+    speed = 1.0 if args.realtime else args.speed
+    try:
+        s = replay(args.log, ingestion, speed=speed, skip_s=args.skip)
+    except ValueError as exc:
+        raise ParameterError(str(exc)) from None
+    if args.json:
+        print(json.dumps(s, indent=1, default=float))
+        return 0
+    for r in s["results"]:
+        print(line(r))
+    print(f"{s['log']}: {s['frames']} frames in {s['wall_s']:.2f} s")
+    for key in ("skipped", "windows", "regimes", "events"):
+        if s[key]:
+            print(f"{key}: " + ", ".join(f"{k} {v}" for k, v in sorted(s[key].items())))
+    for g in s["silences_skipped"]:
+        print(f"silence of {g['silence_s']:.1f} s skipped after t = {g['after_s']:.3f} s")
+    for t in s["timeline"]:
+        print(f"asset {t['asset']}: {t['from_s']:.2f}-{t['to_s']:.2f} s {t['label']} ({t['windows']} windows)")
+    return 0
+
+
+def _monitor(args: argparse.Namespace) -> int:
+    import can
+
+    from monitor.ingest.live import Monitor, bus_factory
+    from monitor.ingest.stats import serve_metrics
+
+    def emit(result: dict) -> None:
+        print(json.dumps(result, default=float) if args.json else line(result), flush=True)
+
+    ingestion, model_hash = _ingestion(args, on_result=None)
+    kwargs = {k: v for k, v in (("bitrate", args.bitrate), ("data_bitrate", args.data_bitrate)) if v}
+    open_bus = bus_factory(args.bus, **kwargs)
+    settings = args.settings.model_copy(update={"stats_every_s": args.stats})
+    monitor = Monitor(open_bus, ingestion, settings, emit=emit, model_hash=None if args.no_verdict else model_hash,
+                      stats_line=lambda s: print(f"stats: {s}", file=sys.stderr, flush=True))
+    try:
+        monitor.bus = open_bus()  # the first opening's error is the user's: a bad --bus is exit 2
+    except (can.CanError, OSError, ValueError, ImportError) as exc:
+        raise ParameterError(f"--bus {args.bus or '(python-can configuration)'}: cannot open ({exc})") from None
+    monitor.bus.shutdown()
+    monitor.bus = None
+    if args.metrics_port is not None:
+        serve_metrics(ingestion.stats, args.metrics_port, settings.metrics_addr)
+    interrupted = _stop_on_signals(monitor.stop_event)
+    try:
+        monitor.run()
+    finally:
+        interrupted.restore()
+        print(f"stats: {ingestion.stats.line()}", file=sys.stderr, flush=True)
+    if interrupted.signalled:
+        raise KeyboardInterrupt  # the face's exit 130, after the clean stop
+    return 0
+
+
+class _stop_on_signals:
+    """SIGTERM and SIGINT set ``event`` (so the monitor stops between batches, cleanly) while installed."""
+
+    def __init__(self, event: threading.Event) -> None:
+        self.signalled = False
+        self._main = threading.current_thread() is threading.main_thread()
+        self._previous = {}
+        if self._main:
+            for sig in (signal.SIGTERM, signal.SIGINT):
+                self._previous[sig] = signal.signal(sig, self._handle(event))
+
+    def _handle(self, event: threading.Event):
+        def handler(signum, frame) -> None:
+            self.signalled = True
+            event.set()
+        return handler
+
+    def restore(self) -> None:
+        for sig, previous in self._previous.items():
+            signal.signal(sig, previous)
