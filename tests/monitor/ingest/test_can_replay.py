@@ -79,8 +79,11 @@ def test_replay_matches_classify_window_by_window(suffix, tmp_path):
     for log in LOGS:
         path = _convert(log, suffix, tmp_path)
         summary = _run("replay", str(path), "--json")
-        if suffix in NO_FD and "fd6" in log.name:  # FD frames written as classic ones: counted, skipped, no window
-            assert summary["skipped"]["classic_frame_for_fd"] > 0 and summary["results"] == []
+        if suffix in NO_FD and "fd6" in log.name:  # FD frames lost (.trc) or written as classic (.csv): no window
+            assert summary["results"] == [] and summary["windows"] == {}
+            if suffix == ".csv":
+                with can.LogReader(log) as reader:
+                    assert summary["skipped"]["classic_frame_for_fd"] == sum(m.is_fd for m in reader)
             continue
         streams = _reference_streams(log)
         assert summary["skipped"] == {} and summary["windows"].get("window_refused", 0) == 0
