@@ -60,6 +60,7 @@ class _Channel:
     counter: int = 0
     first: int = 0
     ts: float = -math.inf
+    jumped: int | None = None  # the counter of a block refused for its counter: the sequence may go on from it
 
 
 @dataclass(eq=False)
@@ -123,7 +124,7 @@ class AssetStream:
                       & (dt >= 0) & (dt < tol)):
                 self._write(k, ch.next_abs, values.reshape(-1), len(ts) * spf, float(ts[-1]))
                 ch.next_abs += len(ts) * spf
-                ch.counter, ch.first, ch.ts = int(counter[-1]), int(first[-1]), float(ts[-1])
+                ch.counter, ch.jumped, ch.first, ch.ts = int(counter[-1]), None, int(first[-1]), float(ts[-1])
                 return
         for j in range(len(ts)):
             self._block(k, int(counter[j]), int(first[j]), float(ts[j]), values[j], counter_modulo, first_modulo, tol)
@@ -141,13 +142,15 @@ class AssetStream:
             return
         else:
             d_first = (first - ch.first - spf) % first_modulo
-            if d_first == 0 and ts - ch.ts < tol and (counter - ch.counter - 1) % counter_modulo:
+            counted = (counter - ch.counter - 1) % counter_modulo == 0 or (
+                ch.jumped is not None and (counter - ch.jumped - 1) % counter_modulo == 0)
+            if d_first == 0 and ts - ch.ts < tol and not counted:
                 self.stats.skip("bad_counter")
                 self._defects.append(Defect(ch.next_abs, ch.next_abs + spf, Reason(
-                    "counter_jump", f"{CHANNELS[k]}: counter {ch.counter} → {counter} at t = {ts:.3f} s (a block "
-                                    "dropped)")))
+                    "counter_jump", f"{CHANNELS[k]}: counter {ch.counter} → {counter} at t = {ts:.3f} s (the "
+                                    "block dropped)")))
                 ch.next_abs += spf
-                ch.counter, ch.first, ch.ts = counter, first, ts
+                ch.counter, ch.jumped, ch.first, ch.ts = (ch.counter + 1) % counter_modulo, counter, first, ts
                 return
             if d_first == 0 and ts - ch.ts < tol:
                 start = ch.next_abs
@@ -160,7 +163,7 @@ class AssetStream:
                            f"t = {ch.ts:.3f} s")))
         self._write(k, start, values, spf, ts)
         ch.next_abs = start + spf
-        ch.counter, ch.first, ch.ts = counter, first, ts
+        ch.counter, ch.jumped, ch.first, ch.ts = counter, None, first, ts
 
     def _place(self, first: int, ts: float, spf: int, first_modulo: int, floor: int | None) -> int:
         """The clock position of a block that does not continue its channel: the value ≡ ``first`` (mod
