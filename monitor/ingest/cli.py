@@ -160,6 +160,8 @@ def _monitor(args: argparse.Namespace) -> int:
         print(json.dumps(result, default=float) if args.json else line(result), flush=True)
 
     ingestion, model_hash = _ingestion(args, on_result=None)
+    if hasattr(ingestion.classify, "warm_up"):
+        ingestion.classify.warm_up(ingestion.asset)
     kwargs = {k: v for k, v in (("bitrate", args.bitrate), ("data_bitrate", args.data_bitrate)) if v}
     open_bus = bus_factory(args.bus, **kwargs)
     settings = args.settings.model_copy(update={"stats_every_s": args.stats})

@@ -53,6 +53,14 @@ class LocalClassifier:
                          self.card["window_s"])
         return classify_window(self.model, w).to_dict()
 
+    def warm_up(self, asset: Asset) -> None:
+        """Classify one synthetic window (a clean three-phase current at the supply frequency), so that the lazy
+        imports and first-call costs are paid before the bus is read, not while its frames queue up."""
+        fs = self.card["sample_rate_hz"]
+        t = np.arange(round(self.card["window_s"] * fs)) / fs
+        phase = 2 * np.pi * asset.motor.supply_frequency_hz * t[:, None] - np.array([0, 2, 4]) * np.pi / 3
+        self(Window(10 * np.sin(phase), None, fs, asset))
+
 
 @dataclass(frozen=True)
 class _Route:
@@ -82,6 +90,7 @@ class Ingestion:
         self.meters: dict[int, dict[str, float]] = {}
         self._layouts = block_layouts()
         self._routes = self._route_table()
+        self._seq = 0  # frames fed so far: the arrival number of each block
 
     def _route_table(self) -> dict[int, _Route]:
         db = database()
@@ -103,7 +112,7 @@ class Ingestion:
     def feed(self, messages: Iterable[can.Message]) -> list[dict]:
         """Ingest a batch of frames; the results of the windows it completed."""
         routes, nodes, stats = self._routes, self.nodes, self.stats
-        groups: dict[int, tuple[list[float], list[bytes]]] = {}
+        groups: dict[int, tuple[list[float], list[bytes], list[int]]] = {}
         results: list[dict] = []
         n = 0
         for m in messages:
@@ -133,9 +142,10 @@ class Ingestion:
             if route.kind == "wave":
                 group = groups.get(m.arbitration_id)
                 if group is None:
-                    group = groups[m.arbitration_id] = ([], [])
+                    group = groups[m.arbitration_id] = ([], [], [])
                 group[0].append(m.timestamp)
                 group[1].append(m.data)
+                group[2].append(self._seq + n)
             elif route.kind == "meter":
                 values = self._decode(route, m)
                 if values is None:
@@ -147,6 +157,7 @@ class Ingestion:
             else:
                 stats.skip("verdict_frame")
         stats.read(n)
+        self._seq += n
         return results + self._ingest(groups)
 
     def flush(self) -> list[dict]:
@@ -176,14 +187,15 @@ class Ingestion:
                 return
             self.stream(route.node).declare(rate, mask, m.timestamp)
 
-    def _ingest(self, groups: dict[int, tuple[list[float], list[bytes]]]) -> list[dict]:
+    def _ingest(self, groups: dict[int, tuple[list[float], list[bytes], list[int]]]) -> list[dict]:
         touched = set()
-        for aid, (stamps, payloads) in groups.items():
+        for aid, (stamps, payloads, arrivals) in groups.items():
             route = self._routes[aid]
             layout = self._layouts[route.name]
             data = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), layout.length)
             channel, counter, first, values = layout.decode(data)
             ts = np.asarray(stamps, dtype=float)
+            seq = np.asarray(arrivals, dtype=np.int64)
             stream = self.stream(route.node)
             touched.add(stream)
             for c in np.unique(channel).tolist():
@@ -192,9 +204,9 @@ class Ingestion:
                     self.stats.skip("bad_channel", int(sel.sum()))
                     continue
                 if sel.all():
-                    args = counter, first, ts, values
+                    args = counter, first, ts, values, seq
                 else:
-                    args = counter[sel], first[sel], ts[sel], values[sel]
+                    args = counter[sel], first[sel], ts[sel], values[sel], seq[sel]
                 stream.add(layout.first_channel + c, *args, layout.counter.modulo, layout.first_sample.modulo)
         for stream in touched:
             stream.decide()

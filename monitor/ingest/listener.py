@@ -6,12 +6,16 @@ from __future__ import annotations
 import logging
 import queue
 import threading
+import time
 
 import can
 
 from monitor.ingest.stats import IngestStats
 
 log = logging.getLogger(__name__)
+
+#: The Notifier thread's pause after a bus error (s).
+ERROR_PAUSE_S = 0.05
 
 
 class QueueListener(can.Listener):
@@ -28,10 +32,14 @@ class QueueListener(can.Listener):
             self.stats.skip("queue_full")
 
     def on_error(self, exc: Exception) -> None:
-        """Called by the Notifier for an exception in ``bus.recv`` (or in a listener): counted, the bus flagged."""
+        """Called by the Notifier for an exception in ``bus.recv`` (or in a listener): counted, the bus flagged
+        (logged once per failure), and the Notifier's thread paused a little, so a dead bus is not spun on
+        until the monitor replaces it."""
         self.stats.count("bus_errors")
-        log.warning("bus error: %s: %s", type(exc).__name__, exc)
-        self.bus_failed.set()
+        if not self.bus_failed.is_set():
+            log.warning("bus error: %s: %s", type(exc).__name__, exc)
+            self.bus_failed.set()
+        time.sleep(ERROR_PAUSE_S)
 
     def stop(self) -> None:
         pass

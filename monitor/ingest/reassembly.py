@@ -84,6 +84,7 @@ class AssetStream:
     _next_start: int | None = None
     _index: int = 0
     _clock: tuple[int, float] | None = None  # (sample after the latest accepted block, its timestamp)
+    _recent: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     # -- stream declaration ------------------------------------------------------------------------------------
     def declare(self, rate_hz: float, mask: int, ts: float) -> None:
@@ -107,9 +108,10 @@ class AssetStream:
 
     # -- blocks ------------------------------------------------------------------------------------------------
     def add(self, k: int, counter: np.ndarray, first: np.ndarray, ts: np.ndarray, values: np.ndarray,
-            counter_modulo: int, first_modulo: int) -> None:
+            seq: np.ndarray, counter_modulo: int, first_modulo: int) -> None:
         """Blocks of channel ``k`` in arrival order: counters, first-sample indices (modulo their fields),
-        timestamps (s) and samples (m, samples per block); :meth:`decide` cuts the windows they complete."""
+        timestamps (s), samples (m, samples per block) and arrival numbers (increasing over all frames);
+        :meth:`decide` cuts the windows they complete."""
         if self.rate_hz is None:
             self.stats.skip("before_stream_info", len(ts))
             return
@@ -123,23 +125,39 @@ class AssetStream:
             if np.all(((counter - c_prev) % counter_modulo == 1) & ((first - f_prev - spf) % first_modulo == 0)
                       & (dt >= 0) & (dt < tol)):
                 self._write(k, ch.next_abs, values.reshape(-1), len(ts) * spf, float(ts[-1]))
+                self._arrived(k, seq, ch.next_abs + spf * np.arange(1, len(ts) + 1), ts)
                 ch.next_abs += len(ts) * spf
                 ch.counter, ch.jumped, ch.first, ch.ts = int(counter[-1]), None, int(first[-1]), float(ts[-1])
                 return
+        placed = []
         for j in range(len(ts)):
-            self._block(k, int(counter[j]), int(first[j]), float(ts[j]), values[j], counter_modulo, first_modulo, tol)
+            if self._block(k, int(counter[j]), int(first[j]), float(ts[j]), int(seq[j]), values[j], counter_modulo,
+                           first_modulo, tol):
+                placed.append((int(seq[j]), self._channels[k].next_abs, float(ts[j])))
+        if placed:
+            a = np.array(placed)
+            self._arrived(k, a[:, 0], a[:, 1], a[:, 2])
 
-    def _block(self, k: int, counter: int, first: int, ts: float, values: np.ndarray, counter_modulo: int,
-               first_modulo: int, tol: float) -> None:
+    def _arrived(self, k: int, seq: np.ndarray, end: np.ndarray, ts: np.ndarray) -> None:
+        """Note where channel ``k``'s latest blocks went (arrival number, sample after the block, timestamp), with
+        the block before them: what :meth:`_place` reads the asset's clock from."""
+        old = self._recent.get(k)
+        if old is not None:
+            seq, end, ts = (np.concatenate((o[-1:], x)) for o, x in zip(old, (seq, end, ts), strict=True))
+        self._recent[k] = (np.asarray(seq, dtype=float), np.asarray(end, dtype=float), np.asarray(ts, dtype=float))
+
+    def _block(self, k: int, counter: int, first: int, ts: float, seq: int, values: np.ndarray, counter_modulo: int,
+               first_modulo: int, tol: float) -> bool:
+        """One block that the vectorised check did not pass; True when its samples were placed."""
         ch, spf = self._channels[k], values.shape[0]
         if ch.next_abs is None:
-            start = self._place(first, ts, spf, first_modulo, None)
+            start = self._place(first, ts, seq, spf, first_modulo, None)
         elif counter == ch.counter and first == ch.first:
             self.stats.skip("duplicate")
-            return
+            return False
         elif ts < ch.ts:
             self.stats.skip("out_of_order")
-            return
+            return False
         else:
             d_first = (first - ch.first - spf) % first_modulo
             counted = (counter - ch.counter - 1) % counter_modulo == 0 or (
@@ -151,11 +169,11 @@ class AssetStream:
                                     "block dropped)")))
                 ch.next_abs += spf
                 ch.counter, ch.jumped, ch.first, ch.ts = (ch.counter + 1) % counter_modulo, counter, first, ts
-                return
+                return False
             if d_first == 0 and ts - ch.ts < tol:
                 start = ch.next_abs
             else:
-                start = self._place(first, ts, spf, first_modulo, ch.next_abs)
+                start = self._place(first, ts, seq, spf, first_modulo, ch.next_abs)
                 lost = start - ch.next_abs
                 self.stats.count("gaps")
                 self._defects.append(Defect(ch.next_abs, start, Reason(
@@ -164,13 +182,21 @@ class AssetStream:
         self._write(k, start, values, spf, ts)
         ch.next_abs = start + spf
         ch.counter, ch.jumped, ch.first, ch.ts = counter, None, first, ts
+        return True
 
-    def _place(self, first: int, ts: float, spf: int, first_modulo: int, floor: int | None) -> int:
+    def _place(self, first: int, ts: float, seq: int, spf: int, first_modulo: int, floor: int | None) -> int:
         """The clock position of a block that does not continue its channel: the value ≡ ``first`` (mod
-        ``first_modulo``) nearest to where the asset's clock puts a block stamped ``ts``, never before ``floor``."""
-        if self._clock is None:
+        ``first_modulo``) nearest to where the asset's clock puts it, never before ``floor``. The clock is read
+        from the block of any channel that arrived last before this one (arrival order, not timestamps: a sender
+        that bursts stamps many blocks with one time), moved on by the time between the two."""
+        best = None
+        for seqs, ends, stamps in self._recent.values():
+            j = int(np.searchsorted(seqs, seq)) - 1
+            if j >= 0 and (best is None or seqs[j] > best[0]):
+                best = (seqs[j], ends[j], stamps[j])
+        if best is None:
             return first
-        predicted = self._clock[0] + (ts - self._clock[1]) * self.rate_hz - spf
+        predicted = best[1] + (ts - best[2]) * self.rate_hz - spf
         start = first + first_modulo * round((predicted - first) / first_modulo)
         if floor is not None and start < floor:
             start += first_modulo * math.ceil((floor - start) / first_modulo)

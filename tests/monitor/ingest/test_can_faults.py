@@ -183,3 +183,16 @@ def test_unknown_id_flood_at_classic_ceiling(node):
     assert ing.stats.skipped["unknown_id"] == 87500
     assert all(r["prediction"] is not None for r in results) and len(results) == 20
     _check(results, kept, data, None)
+
+
+def test_burst_stamped_blocks_line_up_by_arrival():
+    """A sender that bursts (every block of a second stamped with one time) still gives aligned channels."""
+    data = signals(4.0)
+    messages = frames(data)
+    for m in messages:
+        m.timestamp = float(np.floor(m.timestamp))
+    ing, results, kept = _run(messages, batch=1024)
+    assert len(results) == 6 and all(r["prediction"] is not None for r in results)
+    for r, w in zip(results, kept.windows, strict=True):
+        np.testing.assert_array_equal(w.voltage_v, data[r["start_sample"]:r["start_sample"] + N, 3:])
+        np.testing.assert_array_equal(w.phases, data[r["start_sample"]:r["start_sample"] + N, :3])
