@@ -42,7 +42,7 @@ def main() -> None:
     classic, fd = layouts["EPG_WaveCurrent"], layouts["EPG_WaveCurrentFD"]
     print(f"classic block: {classic.samples} samples in {classic.length} bytes, {classic_bits(classic.length, False)}"
           f" bits ({classic_bits(classic.length, True)} worst case); FD block: {fd.samples} samples in {fd.length} "
-          f"bytes, {sum(fd_bits(fd.length, False))} bits ({' nominal + '.join(map(str, fd_bits(fd.length, True)))} data, worst case)")
+          f"bytes, {sum(fd_bits(fd.length, False))} bits (%d nominal + %d data, worst case)" % fd_bits(fd.length, True))
     print("| bus | per channel at 10 kHz | " + " | ".join(name for name, _ in SETS) + " |")
     print("|---|---|" + "---|" * len(SETS))
     for nominal in (500e3, 1e6):

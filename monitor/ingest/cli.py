@@ -147,6 +147,8 @@ def _replay(args: argparse.Namespace) -> int:
         print(f"silence of {g['silence_s']:.1f} s skipped after t = {g['after_s']:.3f} s")
     for t in s["timeline"]:
         print(f"asset {t['asset']}: {t['from_s']:.2f}-{t['to_s']:.2f} s {t['label']} ({t['windows']} windows)")
+    if "read_error" in s:
+        print(f"the log ends unreadable: {s['read_error']}")
     return 0
 
 

@@ -27,10 +27,12 @@ def replay(path: Path, ingestion: Ingestion, *, speed: float | None = None, skip
     t0 = time.perf_counter()
     try:
         reader = can.LogReader(path)
-    except (ValueError, ImportError, OSError) as exc:
-        raise ValueError(f"{path}: python-can cannot read it ({exc})") from None
+    except Exception as exc:  # noqa: BLE001 — each reader raises its own types on a file it cannot parse
+        raise ValueError(f"{path}: python-can cannot read it ({type(exc).__name__}: {exc})") from None
+    read_error: list[str] = []
     with reader:
-        messages: Iterable[can.Message] = reader if speed is None else _paced(reader, speed, skip_s, skipped_gaps)
+        frames = _guarded(reader, read_error)
+        messages: Iterable[can.Message] = frames if speed is None else _paced(frames, speed, skip_s, skipped_gaps)
         batch: list[can.Message] = []
         for m in messages:
             batch.append(m)
@@ -39,7 +41,24 @@ def replay(path: Path, ingestion: Ingestion, *, speed: float | None = None, skip
                 batch = []
         results += ingestion.feed(batch)
     results += ingestion.flush()
-    return summary(path, ingestion, results, time.perf_counter() - t0, skipped_gaps)
+    if read_error and ingestion.stats.frames == 0:
+        raise ValueError(f"{path}: python-can cannot read it ({read_error[0]})")
+    out = summary(path, ingestion, results, time.perf_counter() - t0, skipped_gaps)
+    if read_error:
+        out["read_error"] = read_error[0]
+    return out
+
+
+def _guarded(reader: Iterable[can.Message], error: list[str]) -> Iterator[can.Message]:
+    """The reader's frames until it cannot parse on: a damaged tail ends the log (said in the summary), and
+    what was read before it is still ingested."""
+    n = 0
+    try:
+        for m in reader:
+            n += 1
+            yield m
+    except Exception as exc:  # noqa: BLE001 — each reader raises its own types on a file it cannot parse
+        error.append(f"{type(exc).__name__}: {exc} after {n} frames")
 
 
 def _paced(messages: Iterable[can.Message], speed: float, skip_s: float, skipped: list[dict]) -> Iterator[can.Message]:
