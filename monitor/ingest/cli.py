@@ -17,14 +17,23 @@ from sim.presets import PRESETS
 
 def add_commands(sub) -> None:
     """Register ``monitor`` and ``replay`` on ``sub`` (an argparse subparsers action)."""
+    _add_monitor(sub)
+    _add_replay(sub)
+
+
+def _settings():
+    """The settings (defaults, then ``EPG_CAN_*``); a bad variable is bad input."""
+    from pydantic import ValidationError
+
     from monitor.ingest.settings import IngestSettings
 
-    settings = IngestSettings()
-    _add_monitor(sub, settings)
-    _add_replay(sub, settings)
+    try:
+        return IngestSettings()
+    except ValidationError as exc:
+        raise ParameterError(f"EPG_CAN_* settings: {exc}") from None
 
 
-def _common(p: argparse.ArgumentParser, settings) -> None:
+def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", type=Path, default=DEFAULT_MODEL,
                    help="model file (.skops, its .card.json beside it; the shipped default model)")
     p.add_argument("--service", metavar="URL", help="classify through the epg serve at URL instead of in-process")
@@ -32,13 +41,12 @@ def _common(p: argparse.ArgumentParser, settings) -> None:
                                                              "the card's)")
     p.add_argument("--asset-id", type=int, action="append", metavar="A",
                    help="ingest only asset (node id) A, 0-15; repeatable (default: every asset on the bus)")
-    p.add_argument("--hop", type=float, default=settings.hop_s, metavar="S",
-                   help=f"window hop in s ({settings.hop_s:g}; EPG_CAN_HOP_S)")
+    p.add_argument("--hop", type=float, metavar="S", help="window hop in s (0.5; EPG_CAN_HOP_S)")
     p.add_argument("--json", action="store_true", help="print JSON (one object per window live; the summary in "
                                                        "replay)")
 
 
-def _add_monitor(sub, settings) -> None:
+def _add_monitor(sub) -> None:
     p = sub.add_parser("monitor", help="classify the waveform streams of a live CAN bus",
                        description="Reads meter and waveform frames (monitor/ingest/epg.dbc) from a python-can bus "
                                    "opened for CAN FD, reassembles windows per asset, classifies them and sends "
@@ -48,14 +56,14 @@ def _add_monitor(sub, settings) -> None:
     p.add_argument("--bitrate", type=int, help="nominal bitrate (bit/s), for interfaces that set it")
     p.add_argument("--data-bitrate", type=int, help="CAN FD data-phase bitrate (bit/s), for interfaces that set it")
     p.add_argument("--no-verdict", action="store_true", help="do not send verdict frames")
-    p.add_argument("--stats", type=float, default=settings.stats_every_s, metavar="N",
-                   help="print the counters every N s (0: only at the end)")
+    p.add_argument("--stats", type=float, metavar="N",
+                   help="print the counters every N s (0, only at the end; EPG_CAN_STATS_EVERY_S)")
     p.add_argument("--metrics-port", type=int, metavar="PORT", help="serve the counters for Prometheus on PORT")
-    _common(p, settings)
-    p.set_defaults(func=_monitor, settings=settings)
+    _common(p)
+    p.set_defaults(func=_monitor)
 
 
-def _add_replay(sub, settings) -> None:
+def _add_replay(sub) -> None:
     p = sub.add_parser("replay", help="classify the waveform streams of a recorded CAN log",
                        description="The same ingestion as epg monitor, on a log python-can reads (.asc .blf .log "
                                    ".trc .csv; .mf4 with the mf4 extra); a summary of frames, skips, windows and "
@@ -65,13 +73,13 @@ def _add_replay(sub, settings) -> None:
     pace.add_argument("--fast", action="store_true", help="as fast as possible (the default)")
     pace.add_argument("--realtime", action="store_true", help="at the recorded pace (MessageSync)")
     pace.add_argument("--speed", type=float, metavar="X", help="X times the recorded pace")
-    p.add_argument("--skip", type=float, default=settings.skip_s, metavar="S",
-                   help=f"paced: skip silences longer than S s, and say so ({settings.skip_s:g})")
-    _common(p, settings)
-    p.set_defaults(func=_replay, settings=settings)
+    p.add_argument("--skip", type=float, metavar="S",
+                   help="paced: skip silences longer than S s, and say so (5; EPG_CAN_SKIP_S)")
+    _common(p)
+    p.set_defaults(func=_replay)
 
 
-def _ingestion(args: argparse.Namespace, on_result=None):
+def _ingestion(args: argparse.Namespace, settings):
     """The ingestion for the arguments, and the model hash for the verdict frames."""
     from monitor.cli import _load_model
     from monitor.ingest.ingestion import Ingestion, LocalClassifier
@@ -91,11 +99,12 @@ def _ingestion(args: argparse.Namespace, on_result=None):
     for a in args.asset_id or ():
         if not 0 <= a <= 15:
             raise ParameterError(f"--asset-id {a}: node ids are 0-15")
-    if not args.hop > 0:
-        raise ParameterError(f"--hop must be positive, got {args.hop}")
+    hop = settings.hop_s if args.hop is None else args.hop
+    if not hop > 0:
+        raise ParameterError(f"--hop must be positive, got {hop}")
     asset = Asset.from_preset(get_preset(args.preset)) if args.preset else Asset.from_dict(card["asset"])
     ingestion = Ingestion(classify, asset, model_fs_hz=card["sample_rate_hz"], window_s=card["window_s"],
-                          hop_s=args.hop, nodes=set(args.asset_id) if args.asset_id else None, on_result=on_result)
+                          hop_s=hop, nodes=set(args.asset_id) if args.asset_id else None)
     return ingestion, card.get("model_hash", "")
 
 
@@ -128,10 +137,14 @@ def _replay(args: argparse.Namespace) -> int:
 
     if args.speed is not None and not args.speed > 0:
         raise ParameterError(f"--speed must be positive, got {args.speed}")
-    ingestion, _ = _ingestion(args)
+    settings = _settings()
+    skip = settings.skip_s if args.skip is None else args.skip
+    if not skip > 0:
+        raise ParameterError(f"--skip must be positive, got {skip}")
+    ingestion, _ = _ingestion(args, settings)
     speed = 1.0 if args.realtime else args.speed
     try:
-        s = replay(args.log, ingestion, speed=speed, skip_s=args.skip)
+        s = replay(args.log, ingestion, speed=speed, skip_s=skip)
     except ValueError as exc:
         raise ParameterError(str(exc)) from None
     if args.json:
@@ -161,12 +174,16 @@ def _monitor(args: argparse.Namespace) -> int:
     def emit(result: dict) -> None:
         print(json.dumps(result, default=float) if args.json else line(result), flush=True)
 
-    ingestion, model_hash = _ingestion(args, on_result=None)
+    settings = _settings()
+    if args.stats is not None:
+        if args.stats < 0:
+            raise ParameterError(f"--stats must be 0 or more seconds, got {args.stats}")
+        settings = settings.model_copy(update={"stats_every_s": args.stats})
+    ingestion, model_hash = _ingestion(args, settings)
     if hasattr(ingestion.classify, "warm_up"):
         ingestion.classify.warm_up(ingestion.asset)
     kwargs = {k: v for k, v in (("bitrate", args.bitrate), ("data_bitrate", args.data_bitrate)) if v}
     open_bus = bus_factory(args.bus, **kwargs)
-    settings = args.settings.model_copy(update={"stats_every_s": args.stats})
     monitor = Monitor(open_bus, ingestion, settings, emit=emit, model_hash=None if args.no_verdict else model_hash,
                       stats_line=lambda s: print(f"stats: {s}", file=sys.stderr, flush=True))
     try:

@@ -41,6 +41,12 @@ def test_bad_input_is_exit_2_with_the_reason(argv, message):
     assert code == 2 and message in err, err
 
 
+def test_bad_setting_is_exit_2(monkeypatch):
+    monkeypatch.setenv("EPG_CAN_HOP_S", "-3")
+    code, _, err = _epg("replay", str(LOGS[1]))
+    assert code == 2 and "EPG_CAN_* settings" in err and "hop_s" in err
+
+
 def test_unreadable_log_is_exit_2(tmp_path):
     bad = tmp_path / "garbage.blf"
     bad.write_bytes(b"not a blf file at all" * 10)
