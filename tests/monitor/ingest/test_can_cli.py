@@ -145,3 +145,20 @@ def test_damaged_log_keeps_what_was_read(tmp_path):
     assert s["read_error"].startswith("error: Error -3 while decompressing data")
     code, out, _ = _epg("replay", str(bad))
     assert "the log ends unreadable: error: Error -3" in out
+
+
+def test_paced_replay_skips_and_reports_a_long_silence(tmp_path):
+    """--realtime with --skip 0.2: a 3 s silence in the log is skipped (the run takes well under 3 s) and said."""
+    from monitor.ingest.codec import encode_message
+
+    log = tmp_path / "silence.blf"
+    status = {"Status": 0, "GearTemperature": 40.0, "OilTemperature": 35.0, "WaveRate": 10000, "WaveChannels": 1}
+    with can.Logger(log) as writer:
+        for t in (0.0, 0.1, 3.1, 3.2):
+            writer.on_message_received(encode_message("EPG_MeterStatus", 2, status, t))
+    code, out, _ = _epg("replay", str(log), "--realtime", "--skip", "0.2", "--json")
+    s = json.loads(out)
+    assert code == 0 and 0.3 <= s["wall_s"] < 1.5  # 0.1 + 0.2 (the skip's cap) + 0.1 s paced, not 3.2 s
+    assert s["silences_skipped"] == [{"after_s": 0.1, "silence_s": pytest.approx(3.0)}]
+    code, out, _ = _epg("replay", str(log), "--realtime", "--skip", "0.2")
+    assert "silence of 3.0 s skipped after t = 0.100 s" in out

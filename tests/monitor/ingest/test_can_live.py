@@ -4,6 +4,7 @@ processes inside a private network namespace (``epg monitor`` stopped by SIGTERM
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import shutil
@@ -17,6 +18,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
+from can.interfaces.virtual import VirtualBus
 from can_streams import Kept, frames, ingestion, signals
 
 from monitor.ingest.codec import NODE_MASK, REGIMES, VERDICT_MESSAGE, VERDICT_STATUS, database
@@ -168,3 +170,32 @@ kill -TERM $MON; wait $MON; echo "monitor $? sender $SENT"
     # every frame of the log heard, and the monitor's own 4 verdicts, which udp_multicast loops back (skipped)
     assert "stats: frames 6288; skipped verdict_frame 4; windows classified 4;" in (work / "monitor.err").read_text()
     shutil.rmtree(work)
+
+
+class _FullQueueBus(VirtualBus):
+    """A virtual bus whose transmit queue is full (ENOBUFS, as SocketCAN says it) for its first ``full`` sends."""
+
+    def __init__(self, *args, full: int, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.full = full
+
+    def send(self, msg, timeout=None):
+        if self.full:
+            self.full -= 1
+            raise can.CanOperationError("No buffer space available", error_code=errno.ENOBUFS)
+        super().send(msg, timeout)
+
+
+@pytest.mark.parametrize("full,sent", [(3, True), (10**6, False)])
+def test_verdict_send_retried_on_enobufs_within_its_timeout(full, sent):
+    channel = _channel()
+    monitor = Monitor(lambda: _FullQueueBus(channel, full=full), ingestion(), IngestSettings(send_timeout_s=0.05),
+                      emit=lambda r: None, model_hash="0" * 64)
+    monitor.bus = monitor.open_bus()
+    with can.Bus(interface="virtual", channel=channel) as plc:
+        t0 = time.monotonic()
+        assert monitor.send(can.Message(arbitration_id=0x301, data=bytes(8), is_extended_id=False)) is sent
+        assert time.monotonic() - t0 < 0.5
+        assert (plc.recv(timeout=0.2) is not None) is sent
+    assert monitor.stats.events["verdicts_sent" if sent else "send_failures"] == 1
+    monitor.bus.shutdown()
