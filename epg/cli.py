@@ -13,6 +13,7 @@ import threading
 
 from epg import __version__
 from monitor.cli import add_commands as add_monitor_commands
+from service.cli import add_commands as add_service_commands
 from sim.cli import add_commands as add_sim_commands
 from sim.params import ParameterError
 from sim.simulate import SolverFailure
@@ -28,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     add_sim_commands(sub)
     add_monitor_commands(sub)
+    add_service_commands(sub)
     return parser
 
 

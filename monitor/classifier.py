@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
@@ -262,7 +263,10 @@ def make_model(estimator: BaseEstimator | None = None, *, min_probability: float
 class Prediction:
     """What serving answers for one window. ``status``: ``classified``, ``abstained`` (evidence too weak for a
     class), ``implausible`` (unlike the asset's motor) or ``refused`` (quality gate); the label is ``unknown``
-    for all but the first. ``period`` is None unless the period's evidence stands above the noise floor."""
+    for all but the first. ``period`` is None unless the period's evidence stands above the noise floor.
+    ``evidence``: the window's named features (dB re the fundamental, margins in dB, Hz, A; None where a feature
+    is undefined), empty for a refused or implausible window; what a person checks a label against, so the REST
+    answer carries it beside :meth:`to_dict`'s content."""
 
     label: str
     status: str
@@ -271,6 +275,7 @@ class Prediction:
     quality: Verdict
     plausibility: Verdict
     reasons: tuple[Reason, ...]
+    evidence: dict[str, float | None] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {"label": self.label, "status": self.status, "probabilities": self.probabilities,
@@ -313,7 +318,10 @@ def classify_window(model: Pipeline, window: Window) -> Prediction:
         if label == "periodic":
             period, why = reported_period(clf, features, analysis.features, row)
             reasons = reasons + why
-    return Prediction(label, status, probabilities, period, analysis.quality, analysis.plausibility, reasons)
+    evidence = {} if not analysis.usable else {
+        name: (v if math.isfinite(v) else None)
+        for name, v in zip(_names(features), analysis.features.tolist(), strict=True)}
+    return Prediction(label, status, probabilities, period, analysis.quality, analysis.plausibility, reasons, evidence)
 
 
 def reported_period(clf: RegimeClassifier, step: WindowFeatures, features: np.ndarray,
@@ -327,7 +335,7 @@ def reported_period(clf: RegimeClassifier, step: WindowFeatures, features: np.nd
         return None, (Reason("period_uncertain", f"period classifier: n = {n} with probability {prob:.2f}"),)
     if n == 1:
         return 1, ()
-    column = _columns(tuple(step.get_feature_names_out()))
+    column = _columns(_names(step))
     ratio = _ratio_name(1 / n)
     if f"line_fs-{ratio}fm_db" not in column:
         return None, (Reason("period_undetectable", f"no line feature at f_mesh/{n}"),)
@@ -338,6 +346,10 @@ def reported_period(clf: RegimeClassifier, step: WindowFeatures, features: np.nd
                                                     f"{line - floor:.1f} dB above the noise floor, under "
                                                     f"{PERIOD_MARGIN_DB:g} dB"),)
     return int(n), ()
+
+
+def _names(step: WindowFeatures) -> tuple[str, ...]:
+    return tuple(str(n) for n in step.get_feature_names_out())
 
 
 @lru_cache(maxsize=8)

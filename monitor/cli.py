@@ -92,16 +92,17 @@ def _labelled(path: Path):
 
 
 def _load_model(path: Path):
-    from monitor.classifier import load_model
-    from monitor.model_card import read_card
+    served = _served(path)
+    return served.model, served.card
 
-    card_path = path.with_suffix(".card.json")
-    if not path.exists() or not card_path.exists():
-        raise ParameterError(f"--model {path}: need the model file and its card {card_path.name}")
+
+def _served(path: Path):
+    from monitor.serving import load_served
+
     try:
-        return load_model(path), read_card(card_path)
-    except Exception as exc:  # skops refuses untrusted types, a broken zip, a foreign file: all bad input
-        raise ParameterError(f"--model {path}: cannot load ({type(exc).__name__}: {exc})") from None
+        return load_served(path)
+    except ValueError as exc:
+        raise ParameterError(f"--model {path}: {exc}") from None
 
 
 def _add_evaluate(sub) -> None:
@@ -168,15 +169,21 @@ def _score(args: argparse.Namespace) -> int:
 
 
 def _add_classify(sub) -> None:
-    p = sub.add_parser("classify", help="classify one recorded window",
+    p = sub.add_parser("classify", help="classify one recorded window, here or through an epg serve",
                        description="Label (periodic, quasi_periodic, chaotic or unknown), probabilities, period n "
                                    "where the evidence allows, and the quality verdict of a recording (.npy, .csv, "
-                                   ".wav: 1, 3 or 6 columns; or an epg simulate run folder).")
+                                   ".wav: 1, 3 or 6 columns; or an epg simulate run folder). With --service, the "
+                                   "window goes to that epg serve and its answer is printed the same way.")
     p.add_argument("window", type=Path, help="recording file or run folder")
     p.add_argument("--model", type=Path, default=DEFAULT_MODEL,
-                   help="model file (.skops, its .card.json beside it; the shipped default model)")
+                   help="model file (.skops, its .card.json beside it; the shipped default model); with --service "
+                        "only its card is read, for the asset")
     p.add_argument("--fs", type=float, metavar="HZ", help="sample rate, if the file does not say")
     p.add_argument("--preset", choices=sorted(PRESETS), help="take the asset from this preset (default: the card's)")
+    p.add_argument("--service", metavar="URL", help="classify through the epg serve at URL (http://host:port)")
+    p.add_argument("--dump-request", type=Path, metavar="FILE",
+                   help="also write the request body for POST /v1/classify to FILE (FILE.json: the JSON body, "
+                        "else the binary one) and print the curl command that sends it")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_classify)
 
@@ -184,28 +191,63 @@ def _add_classify(sub) -> None:
 def _classify(args: argparse.Namespace) -> int:
     import json
 
-    from monitor.classifier import classify_window
-    from monitor.recording import model_window, read_signals
+    from monitor.recording import read_signals
+    from monitor.serving import answer, card_path, format_answer
+    from monitor.window import Window
     from sim.asset import Asset
     from sim.presets import get_preset
 
     if args.fs is not None and not args.fs > 0:
         raise ParameterError(f"--fs must be a positive sample rate, got {args.fs}")
-    model, card = _load_model(args.model)
+    if args.service:
+        if not card_path(args.model).exists():
+            raise ParameterError(f"--model {args.model}: no card {card_path(args.model).name} to take the asset from")
+        from monitor.model_card import read_card
+
+        served, card = None, read_card(card_path(args.model))
+    else:
+        served = _served(args.model)
+        card = served.card
     asset = Asset.from_preset(get_preset(args.preset)) if args.preset else Asset.from_dict(card["asset"])
+    t0 = time.perf_counter()
     try:
         current, voltage, fs = read_signals(args.window, args.fs)
-        window = model_window(current, voltage, fs, asset, card["sample_rate_hz"], card["window_s"])
+        recorded = Window(current, voltage, fs, asset)
+        window = None if served is None else served.window(current, voltage, fs, asset)
     except ValueError as exc:
         raise ParameterError(str(exc)) from None
-    p = classify_window(model, window)
-    if args.json:
-        print(json.dumps(p.to_dict(), indent=1))
-        return 0
-    print(f"label: {p.label} ({p.status})")
-    print("probabilities: " + ", ".join(f"{k} {v:.3f}" for k, v in p.probabilities.items()))
-    print(f"period: {p.period if p.period is not None else 'none'}")
-    print("quality: " + ("ok" if p.quality.ok else "; ".join(r.message for r in p.quality.reasons)))
-    for r in p.reasons:
-        print(f"reason: {r.code}: {r.message}")
+    if args.dump_request:
+        _dump_request(recorded, args.dump_request, args.service or "http://127.0.0.1:8000")
+    result = _remote(args.service, recorded) if served is None else answer(served, window, t0)
+    print(json.dumps(result, indent=1) if args.json else format_answer(result))
     return 0
+
+
+def _remote(url: str, window) -> dict:
+    from monitor.remote import RemoteClassifier, RemoteError
+
+    try:
+        with RemoteClassifier(url) as client:
+            return client.classify(window)
+    except RemoteError as exc:
+        raise ParameterError(f"--service: {exc}") from None
+
+
+def _dump_request(window, path: Path, url: str) -> None:
+    """Write ``window`` as a request body (JSON for a .json FILE, else binary) and print the curl that sends it."""
+    import shlex
+    import sys
+    from urllib.parse import urlencode
+
+    from monitor.wire import BINARY_TYPE, JSON_TYPE, encode_binary, encode_json
+
+    if path.suffix.lower() == ".json":
+        body, query, kind = encode_json(window), "", JSON_TYPE
+    else:
+        body, params = encode_binary(window)
+        query, kind = "?" + urlencode(params), BINARY_TYPE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(body)
+    print(f"wrote {path} ({len(body)} bytes); send it with:\n  curl -sS -X POST -H 'Content-Type: {kind}' "
+          f"--data-binary @{shlex.quote(str(path))} {shlex.quote(url.rstrip('/') + '/v1/classify' + query)}",
+          file=sys.stderr)

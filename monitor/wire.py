@@ -1,0 +1,121 @@
+"""The wire form of a window, written once: the REST service decodes it, :mod:`monitor.remote` encodes it.
+
+Binary body (``application/octet-stream``): little-endian float32 samples, row-major (n samples × c channels) with
+c = 1 (i_a), 3 (i_a, i_b, i_c), 4 (i_a, then v_ab, v_bc, v_ca) or 6 (the three currents, then the line voltages) —
+a recording file's columns — in A and V. Shape and rate travel as query parameters ``fs_hz``, ``channels`` and
+optionally ``samples`` (a check of the body's length), or as the headers ``X-Epg-Fs-Hz``, ``X-Epg-Channels``,
+``X-Epg-Samples``; the asset as ``preset`` (a preset's name) or ``asset`` (the JSON of
+:meth:`sim.asset.Asset.to_dict`), the same way.
+
+JSON body: ``{"current_a": [[i_a…], [i_b…], [i_c…]], "voltage_v": [[v_ab…], [v_bc…], [v_ca…]] | null, "fs_hz": …,
+"asset": preset name | asset object | null}``: one array per channel (1 or 3 for the current), channel-major
+because a few long arrays parse in half the time of n short rows.
+
+Bad input is a :class:`WireError` naming the field.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import orjson
+
+from monitor.window import Window
+from sim.asset import Asset
+from sim.presets import PRESETS
+
+BINARY_TYPE = "application/octet-stream"
+JSON_TYPE = "application/json"
+SAMPLE_DTYPE = np.dtype("<f4")
+CHANNELS = (1, 3, 4, 6)
+#: Header names of the binary body's parameters (query parameter ``fs_hz`` ↔ header ``X-Epg-Fs-Hz``).
+HEADERS = {"fs_hz": "X-Epg-Fs-Hz", "channels": "X-Epg-Channels", "samples": "X-Epg-Samples",
+           "preset": "X-Epg-Preset", "asset": "X-Epg-Asset"}
+
+
+class WireError(ValueError):
+    """A window that does not decode; ``field`` names the parameter or body field at fault."""
+
+    def __init__(self, field: str, message: str):
+        super().__init__(f"{field}: {message}")
+        self.field = field
+        self.message = message
+
+
+def window_columns(window: Window) -> np.ndarray:
+    """(n, c) samples of a window in the wire's column order: currents, then the line voltages if any."""
+    parts = [window.phases] if window.voltage_v is None else [window.phases, window.voltage_v]
+    return np.hstack(parts)
+
+
+def asset_params(asset: Asset) -> dict[str, str]:
+    """How a window's asset travels: its preset's name when it is one, else its dict form as JSON."""
+    for name, preset in PRESETS.items():
+        if Asset.from_preset(preset) == asset:
+            return {"preset": name}
+    return {"asset": json.dumps(asset.to_dict(), separators=(",", ":"))}
+
+
+def encode_binary(window: Window) -> tuple[bytes, dict[str, str]]:
+    """(body, query parameters) of a window as a binary body."""
+    columns = window_columns(window)
+    params = {"fs_hz": repr(window.fs_hz), "channels": str(columns.shape[1]), "samples": str(columns.shape[0]),
+              **asset_params(window.asset)}
+    return np.ascontiguousarray(columns, dtype=SAMPLE_DTYPE).tobytes(), params
+
+
+def decode_binary(body: bytes, channels: int, samples: int | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    """(current (n,) or (n, 3), voltage (n, 3) or None) from a binary body; the samples must be finite."""
+    if channels not in CHANNELS:
+        raise WireError("channels", f"must be one of {CHANNELS} (i_a | i_a,i_b,i_c | then v_ab,v_bc,v_ca), got "
+                                    f"{channels}")
+    frame = channels * SAMPLE_DTYPE.itemsize
+    if len(body) == 0 or len(body) % frame:
+        raise WireError("body", f"{len(body)} bytes is not a whole number of {channels}-channel float32 samples "
+                                f"({frame} bytes each)")
+    n = len(body) // frame
+    if samples is not None and samples != n:
+        raise WireError("samples", f"{samples} samples announced, the body holds {n}")
+    data = np.frombuffer(body, dtype=SAMPLE_DTYPE).reshape(n, channels)
+    return split_columns(data)
+
+
+def split_columns(data: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """(n, c) float samples → (current, voltage): the first 1 or 3 columns the currents, the last 3 the line
+    voltages when c is 4 or 6; every sample finite."""
+    c = data.shape[1]
+    current = data[:, 0] if c in (1, 4) else data[:, :3]
+    voltage = data[:, -3:] if c in (4, 6) else None
+    for name, x in (("current_a", current), ("voltage_v", voltage)):
+        if x is not None and not np.isfinite(x).all():
+            raise WireError(name, "NaN or infinite samples")
+    return current.astype(float), None if voltage is None else voltage.astype(float)
+
+
+def encode_json(window: Window) -> bytes:
+    """A window as a JSON body (the samples at float32 precision, as on the binary wire)."""
+    a = window.asset
+    preset = asset_params(a).get("preset")
+    body = {"current_a": np.ascontiguousarray(window.phases.T, dtype=np.float32),
+            "voltage_v": None if window.voltage_v is None else np.ascontiguousarray(window.voltage_v.T,
+                                                                                      dtype=np.float32),
+            "fs_hz": window.fs_hz, "asset": preset or a.to_dict()}
+    return orjson.dumps(body, option=orjson.OPT_SERIALIZE_NUMPY)
+
+
+def decode_json_channels(current_a: list[list[float]], voltage_v: list[list[float]] | None
+                         ) -> tuple[np.ndarray, np.ndarray | None]:
+    """(current, voltage) from the JSON body's channel arrays (1 or 3 current channels, 3 voltage channels, all of
+    one length)."""
+    if len(current_a) not in (1, 3):
+        raise WireError("current_a", f"needs 1 (i_a) or 3 (i_a, i_b, i_c) channels, got {len(current_a)}")
+    if voltage_v is not None and len(voltage_v) != 3:
+        raise WireError("voltage_v", f"needs 3 channels (v_ab, v_bc, v_ca), got {len(voltage_v)}")
+    n = len(current_a[0])
+    for name, group in (("current_a", current_a), ("voltage_v", voltage_v or [])):
+        for k, c in enumerate(group):
+            if len(c) != n:
+                raise WireError(f"{name}[{k}]", f"{len(c)} samples, current_a[0] has {n}: channels are sampled "
+                                                "together")
+    return split_columns(np.array([*current_a, *(voltage_v or [])], dtype=float).T)

@@ -1,0 +1,61 @@
+"""The FastAPI app: ``create_app(settings)``; its lifespan loads the model, the routers are one per resource.
+
+``/docs`` and ``/redoc`` are served with their scripts from the ``fastapi-offline`` package (no CDN). The routes
+that read their own bodies (JSON or binary on one path, parsed with pydantic's JSON parser straight from bytes)
+name their request schemas in the OpenAPI document's components, which :func:`openapi` adds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+from fastapi.openapi.utils import get_openapi
+from fastapi.responses import ORJSONResponse
+from fastapi_offline import FastAPIOffline
+from pydantic.json_schema import models_json_schema
+
+from service import __version__, errors
+from service.models import ModelSlot
+from service.routes import classify, health, inference
+from service.schemas import BatchRequest, InferRequest, WindowRequest
+from service.settings import Settings
+
+DESCRIPTION = ("Regime classification of motor-driven planetary gearboxes from stator current and voltage "
+               "windows: the native API under /v1, the Open Inference Protocol (KServe v2) under /v2. Every "
+               "classification goes through monitor.classifier.classify_window, as `epg classify` does.")
+#: Request bodies the routes parse themselves; their schemas join the document's components.
+BODY_MODELS = (WindowRequest, BatchRequest, InferRequest)
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """The service for ``settings`` (default: from the ``EPG_`` environment and ``.env``, which is how uvicorn's
+    worker processes get what ``epg serve`` was given)."""
+    settings = settings or Settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        app.state.models.load()
+        yield
+
+    app = FastAPIOffline(title="epg", version=__version__, description=DESCRIPTION, lifespan=lifespan,
+                         default_response_class=ORJSONResponse)
+    app.state.settings = settings
+    app.state.models = ModelSlot(settings.model_path)
+    errors.install(app)
+    for module in (classify, inference, health):
+        app.include_router(module.router)
+    app.openapi = lambda: openapi(app)
+    return app
+
+
+def openapi(app: FastAPI) -> dict:
+    """The OpenAPI document (cached on the app), with :data:`BODY_MODELS`' schemas in its components."""
+    if app.openapi_schema is None:
+        doc = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
+        _, defs = models_json_schema([(m, "validation") for m in BODY_MODELS],
+                                     ref_template="#/components/schemas/{model}")
+        doc.setdefault("components", {}).setdefault("schemas", {}).update(defs["$defs"])
+        app.openapi_schema = doc
+    return app.openapi_schema

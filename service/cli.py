@@ -1,0 +1,88 @@
+"""The service's ``epg`` commands: ``serve`` (uvicorn, one or more workers) and ``api-spec`` (the OpenAPI document
+written to a file, or checked against it); registered by :mod:`epg.cli`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+from sim.params import ParameterError
+
+SPEC_PATH = Path("api-spec/openapi.json")
+#: epg serve's flags that override a setting, by setting name.
+_SERVE_FLAGS = ("host", "port", "workers", "model_dir", "model_name", "log_format")
+
+
+def add_commands(sub) -> None:
+    """Register ``serve`` and ``api-spec`` on ``sub`` (an argparse subparsers action)."""
+    p = sub.add_parser("serve", help="serve the classifier over HTTP (REST /v1 and Open Inference Protocol /v2)",
+                       description="Start the REST service (FastAPI on uvicorn). Settings come from EPG_* "
+                                   "environment variables or .env (EPG_HOST, EPG_PORT, EPG_WORKERS, EPG_MODEL_DIR, "
+                                   "EPG_MODEL_NAME, EPG_MAX_BODY_BYTES, EPG_MAX_WINDOW_S, EPG_LOG_FORMAT, ...); "
+                                   "these flags override them. API documentation at /docs and /redoc.")
+    p.add_argument("--host", help="interface to listen on (127.0.0.1)")
+    p.add_argument("--port", type=int, help="TCP port (8000)")
+    p.add_argument("--workers", type=int, help="worker processes (1)")
+    p.add_argument("--model-dir", type=Path, help="folder of the model files (the shipped model's)")
+    p.add_argument("--model-name", help="model file stem in --model-dir (default)")
+    p.add_argument("--log-format", choices=("text", "json"), help="json: one JSON object per line (text)")
+    p.set_defaults(func=_serve)
+
+    p = sub.add_parser("api-spec", help="write the service's OpenAPI document (api-spec/openapi.json)",
+                       description="Generate the OpenAPI document from the app, as /openapi.json serves it.")
+    p.add_argument("--out", type=Path, default=SPEC_PATH, help=f"output file ({SPEC_PATH})")
+    p.add_argument("--check", action="store_true", help="write nothing; exit 2 if --out differs from the app's")
+    p.set_defaults(func=_api_spec)
+
+
+def _settings(overrides: dict):
+    from pydantic import ValidationError
+
+    from service.settings import Settings
+
+    try:
+        return Settings(**overrides)
+    except ValidationError as exc:
+        raise ParameterError("; ".join(f"{'.'.join(str(x) for x in e['loc'])}: {e['msg']}"
+                                       for e in exc.errors())) from None
+
+
+def _serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from service.logs import log_config
+
+    overrides = {k: getattr(args, k) for k in _SERVE_FLAGS if getattr(args, k) is not None}
+    settings = _settings(overrides)
+    if not settings.model_path.exists():
+        raise ParameterError(f"model {settings.model_path}: no such file (--model-dir, --model-name)")
+    # uvicorn's workers build the app from the environment: hand them the flags the same way
+    os.environ.update({f"EPG_{k.upper()}": str(v) for k, v in overrides.items()})
+    try:
+        uvicorn.run("service.app:create_app", factory=True, host=settings.host, port=settings.port,
+                    workers=settings.workers, log_config=log_config(settings), access_log=settings.access_log)
+    except KeyboardInterrupt:  # SIGTERM/Ctrl-C after uvicorn's graceful shutdown: a normal stop
+        pass
+    return 0
+
+
+def spec_text() -> str:
+    """The OpenAPI document of an app with default settings, as the committed file holds it."""
+    from service.app import create_app
+
+    return json.dumps(create_app().openapi(), indent=1, sort_keys=True) + "\n"
+
+
+def _api_spec(args: argparse.Namespace) -> int:
+    text = spec_text()
+    if args.check:
+        if not args.out.exists() or args.out.read_text() != text:
+            raise ParameterError(f"{args.out} differs from the app's OpenAPI document: run epg api-spec")
+        print(f"{args.out} is up to date")
+        return 0
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(text)
+    print(f"wrote {args.out}")
+    return 0
