@@ -209,9 +209,9 @@ def _classify(args: argparse.Namespace) -> int:
         served = _served(args.model)
         card = served.card
     asset = Asset.from_preset(get_preset(args.preset)) if args.preset else Asset.from_dict(card["asset"])
-    t0 = time.perf_counter()
     try:
         current, voltage, fs = read_signals(args.window, args.fs)
+        t0 = time.perf_counter()  # the latency from here, as the service's from its request's arrival
         recorded = Window(current, voltage, fs, asset)
         window = None if served is None else served.window(current, voltage, fs, asset)
     except ValueError as exc:

@@ -1,7 +1,8 @@
 """The wire form of a window, written once: the REST service decodes it, :mod:`monitor.remote` encodes it.
 
-Binary body (``application/octet-stream``): little-endian float32 samples, row-major (n samples × c channels) with
-c = 1 (i_a), 3 (i_a, i_b, i_c), 4 (i_a, then v_ab, v_bc, v_ca) or 6 (the three currents, then the line voltages) —
+Binary body (``application/octet-stream``): little-endian float32 samples (``dtype=float64`` for doubles, which
+a client sends when float32 would round its samples: a clean simulation's noise floor lies under float32's),
+row-major (n samples × c channels) with c = 1 (i_a), 3 (i_a, i_b, i_c), 4 (i_a, then v_ab, v_bc, v_ca) or 6 (the three currents, then the line voltages) —
 a recording file's columns — in A and V. Shape and rate travel as query parameters ``fs_hz``, ``channels`` and
 optionally ``samples`` (a check of the body's length), or as the headers ``X-Epg-Fs-Hz``, ``X-Epg-Channels``,
 ``X-Epg-Samples``; the asset as ``preset`` (a preset's name) or ``asset`` (the JSON of
@@ -28,10 +29,12 @@ from sim.presets import PRESETS
 BINARY_TYPE = "application/octet-stream"
 JSON_TYPE = "application/json"
 SAMPLE_DTYPE = np.dtype("<f4")
+#: The binary body's sample types by their ``dtype`` parameter (float32 when absent).
+DTYPES = {"float32": SAMPLE_DTYPE, "float64": np.dtype("<f8")}
 CHANNELS = (1, 3, 4, 6)
 #: Header names of the binary body's parameters (query parameter ``fs_hz`` ↔ header ``X-Epg-Fs-Hz``).
 HEADERS = {"fs_hz": "X-Epg-Fs-Hz", "channels": "X-Epg-Channels", "samples": "X-Epg-Samples",
-           "preset": "X-Epg-Preset", "asset": "X-Epg-Asset"}
+           "dtype": "X-Epg-Dtype", "preset": "X-Epg-Preset", "asset": "X-Epg-Asset"}
 
 
 class WireError(ValueError):
@@ -57,27 +60,38 @@ def asset_params(asset: Asset) -> dict[str, str]:
     return {"asset": json.dumps(asset.to_dict(), separators=(",", ":"))}
 
 
-def encode_binary(window: Window) -> tuple[bytes, dict[str, str]]:
-    """(body, query parameters) of a window as a binary body."""
+def lossless_dtype(samples: np.ndarray) -> str:
+    """``float32`` when it holds every sample exactly (an ADC's, a file's), else ``float64``."""
+    return "float32" if np.array_equal(samples.astype(np.float32), samples) else "float64"
+
+
+def encode_binary(window: Window, dtype: str | None = None) -> tuple[bytes, dict[str, str]]:
+    """(body, query parameters) of a window as a binary body; ``dtype`` a key of :data:`DTYPES` (default: the
+    lossless one)."""
     columns = window_columns(window)
+    dtype = dtype or lossless_dtype(columns)
     params = {"fs_hz": repr(window.fs_hz), "channels": str(columns.shape[1]), "samples": str(columns.shape[0]),
-              **asset_params(window.asset)}
-    return np.ascontiguousarray(columns, dtype=SAMPLE_DTYPE).tobytes(), params
+              **({} if dtype == "float32" else {"dtype": dtype}), **asset_params(window.asset)}
+    return np.ascontiguousarray(columns, dtype=DTYPES[dtype]).tobytes(), params
 
 
-def decode_binary(body: bytes, channels: int, samples: int | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+def decode_binary(body: bytes, channels: int, samples: int | None = None,
+                  dtype: str = "float32") -> tuple[np.ndarray, np.ndarray | None]:
     """(current (n,) or (n, 3), voltage (n, 3) or None) from a binary body; the samples must be finite."""
+    if dtype not in DTYPES:
+        raise WireError("dtype", f"must be one of {sorted(DTYPES)}, got {dtype!r}")
+    sample = DTYPES[dtype]
     if channels not in CHANNELS:
         raise WireError("channels", f"must be one of {CHANNELS} (i_a | i_a,i_b,i_c | then v_ab,v_bc,v_ca), got "
                                     f"{channels}")
-    frame = channels * SAMPLE_DTYPE.itemsize
+    frame = channels * sample.itemsize
     if len(body) == 0 or len(body) % frame:
-        raise WireError("body", f"{len(body)} bytes is not a whole number of {channels}-channel float32 samples "
+        raise WireError("body", f"{len(body)} bytes is not a whole number of {channels}-channel {dtype} samples "
                                 f"({frame} bytes each)")
     n = len(body) // frame
     if samples is not None and samples != n:
         raise WireError("samples", f"{samples} samples announced, the body holds {n}")
-    data = np.frombuffer(body, dtype=SAMPLE_DTYPE).reshape(n, channels)
+    data = np.frombuffer(body, dtype=sample).reshape(n, channels)
     return split_columns(data)
 
 
@@ -93,13 +107,15 @@ def split_columns(data: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     return current.astype(float), None if voltage is None else voltage.astype(float)
 
 
-def encode_json(window: Window) -> bytes:
-    """A window as a JSON body (the samples at float32 precision, as on the binary wire)."""
+def encode_json(window: Window, dtype: str | None = None) -> bytes:
+    """A window as a JSON body, the samples written at ``dtype``'s precision (default: the lossless one; float32's
+    shortest decimals are half the text of float64's)."""
     a = window.asset
     preset = asset_params(a).get("preset")
-    body = {"current_a": np.ascontiguousarray(window.phases.T, dtype=np.float32),
-            "voltage_v": None if window.voltage_v is None else np.ascontiguousarray(window.voltage_v.T,
-                                                                                      dtype=np.float32),
+    columns = window_columns(window)
+    t = np.ascontiguousarray(columns.T, dtype=DTYPES[dtype or lossless_dtype(columns)])
+    c = window.phases.shape[1]
+    body = {"current_a": t[:c], "voltage_v": None if window.voltage_v is None else t[c:],
             "fs_hz": window.fs_hz, "asset": preset or a.to_dict()}
     return orjson.dumps(body, option=orjson.OPT_SERIALIZE_NUMPY)
 

@@ -40,6 +40,7 @@ class BinaryParams:
     fs_hz: float | None
     channels: int | None
     samples: int | None
+    dtype: str | None
     preset: str | None
     asset: str | None
 
@@ -48,18 +49,20 @@ def binary_params(
         fs_hz: Annotated[float | None, Query(description="binary body: sample rate in Hz")] = None,
         channels: Annotated[int | None, Query(description="binary body: 1, 3, 4 or 6 columns")] = None,
         samples: Annotated[int | None, Query(description="binary body: samples per channel (a check)")] = None,
+        dtype: Annotated[str | None, Query(description="binary body: float32 (default) or float64")] = None,
         preset: Annotated[str | None, Query(description="binary body: the asset as a preset's name")] = None,
         asset: Annotated[str | None, Query(description="binary body: the asset's data as JSON")] = None,
         h_fs_hz: Annotated[float | None, Header(alias=HEADERS["fs_hz"])] = None,
         h_channels: Annotated[int | None, Header(alias=HEADERS["channels"])] = None,
         h_samples: Annotated[int | None, Header(alias=HEADERS["samples"])] = None,
+        h_dtype: Annotated[str | None, Header(alias=HEADERS["dtype"])] = None,
         h_preset: Annotated[str | None, Header(alias=HEADERS["preset"])] = None,
         h_asset: Annotated[str | None, Header(alias=HEADERS["asset"])] = None) -> BinaryParams:
     def pick(q, h):
         return q if q is not None else h
 
     return BinaryParams(pick(fs_hz, h_fs_hz), pick(channels, h_channels), pick(samples, h_samples),
-                        pick(preset, h_preset), pick(asset, h_asset))
+                        pick(dtype, h_dtype), pick(preset, h_preset), pick(asset, h_asset))
 
 
 def media_type(request: Request) -> str:
@@ -85,7 +88,7 @@ async def classify(request: Request, served: ModelDep, settings: SettingsDep,
             raise ClientError(422, ("query", name), f"a binary body needs {name} (query parameter or header "
                                                     f"{HEADERS[name]})", "missing")
     try:
-        current, voltage = decode_binary(body, params.channels, params.samples)
+        current, voltage = decode_binary(body, params.channels, params.samples, params.dtype or "float32")
     except WireError as exc:
         raise ClientError(422, ("body" if exc.field == "body" else "query", exc.field), exc.message) from None
     asset = resolve_asset(asset_spec(params.preset, params.asset, "query"), served)
