@@ -2,11 +2,11 @@
 
 Binary body (``application/octet-stream``): little-endian float32 samples (``dtype=float64`` for doubles, which
 a client sends when float32 would round its samples: a clean simulation's noise floor lies under float32's),
-row-major (n samples × c channels) with c = 1 (i_a), 3 (i_a, i_b, i_c), 4 (i_a, then v_ab, v_bc, v_ca) or 6 (the three currents, then the line voltages) —
-a recording file's columns — in A and V. Shape and rate travel as query parameters ``fs_hz``, ``channels`` and
-optionally ``samples`` (a check of the body's length), or as the headers ``X-Epg-Fs-Hz``, ``X-Epg-Channels``,
-``X-Epg-Samples``; the asset as ``preset`` (a preset's name) or ``asset`` (the JSON of
-:meth:`sim.asset.Asset.to_dict`), the same way.
+row-major (n samples × c channels) with c = 1 (i_a), 3 (i_a, i_b, i_c), 4 (i_a, then v_ab, v_bc, v_ca) or 6
+(the three currents, then the line voltages) — a recording file's columns — in A and V. Shape and rate travel
+as query parameters ``fs_hz``, ``channels`` and optionally ``samples`` (a check of the body's length), or as the
+headers ``X-Epg-Fs-Hz``, ``X-Epg-Channels``, ``X-Epg-Samples``; the asset as ``preset`` (a preset's name) or
+``asset`` (the JSON of :meth:`sim.asset.Asset.to_dict`), the same way.
 
 JSON body: ``{"current_a": [[i_a…], [i_b…], [i_c…]], "voltage_v": [[v_ab…], [v_bc…], [v_ca…]] | null, "fs_hz": …,
 "asset": preset name | asset object | null}``: one array per channel (1 or 3 for the current), channel-major
