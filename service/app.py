@@ -12,7 +12,6 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
-from fastapi.responses import ORJSONResponse
 from fastapi_offline import FastAPIOffline
 from pydantic.json_schema import models_json_schema
 
@@ -39,8 +38,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.models.load()
         yield
 
-    app = FastAPIOffline(title="epg", version=__version__, description=DESCRIPTION, lifespan=lifespan,
-                         default_response_class=ORJSONResponse)
+    app = FastAPIOffline(title="epg", version=__version__, description=DESCRIPTION, lifespan=lifespan)
     app.state.settings = settings
     app.state.models = ModelSlot(settings.model_path)
     errors.install(app)

@@ -3,9 +3,10 @@
 
 from __future__ import annotations
 
+import orjson
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import ORJSONResponse
+from fastapi.responses import Response
 from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
@@ -35,30 +36,36 @@ def validation_details(exc: ValidationError | RequestValidationError, prefix: tu
     return [{"loc": [*prefix, *e["loc"]], "msg": e["msg"], "type": e["type"]} for e in errors]
 
 
-def _respond(request: Request, status: int, detail: list[dict] | str) -> ORJSONResponse:
+def json_response(content: object, status: int = 200) -> Response:
+    """A JSON response serialised by orjson (NaN as null), without FastAPI's response-model pass: the answers
+    are built as dicts already."""
+    return Response(orjson.dumps(content), status_code=status, media_type="application/json")
+
+
+def _respond(request: Request, status: int, detail: list[dict] | str) -> Response:
     if request.url.path.startswith(OIP_PREFIX):
         text = detail if isinstance(detail, str) else "; ".join(
             f"{'.'.join(str(x) for x in d['loc'])}: {d['msg']}" for d in detail)
-        return ORJSONResponse({"error": text}, status_code=status)
-    return ORJSONResponse({"detail": detail}, status_code=status)
+        return json_response({"error": text}, status)
+    return json_response({"detail": detail}, status)
 
 
 def install(app: FastAPI) -> None:
     """Register the handlers on ``app``."""
 
     @app.exception_handler(ClientError)
-    async def _client(request: Request, exc: ClientError) -> ORJSONResponse:
+    async def _client(request: Request, exc: ClientError) -> Response:
         return _respond(request, exc.status, exc.detail())
 
     @app.exception_handler(RequestValidationError)
-    async def _validation(request: Request, exc: RequestValidationError) -> ORJSONResponse:
+    async def _validation(request: Request, exc: RequestValidationError) -> Response:
         return _respond(request, 422, [{"loc": list(e["loc"]), "msg": e["msg"], "type": e["type"]}
                                        for e in exc.errors()])
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(request: Request, exc: StarletteHTTPException) -> ORJSONResponse:
+    async def _http(request: Request, exc: StarletteHTTPException) -> Response:
         return _respond(request, exc.status_code, str(exc.detail))
 
     @app.exception_handler(ModelNotReady)
-    async def _not_ready(request: Request, exc: ModelNotReady) -> ORJSONResponse:
+    async def _not_ready(request: Request, exc: ModelNotReady) -> Response:
         return _respond(request, 503, f"no model is being served: {exc}")

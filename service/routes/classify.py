@@ -7,13 +7,13 @@ from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, Header, Query, Request
-from fastapi.responses import ORJSONResponse
+from fastapi.responses import Response
 from starlette.concurrency import run_in_threadpool
 
 from monitor.serving import answer
 from monitor.wire import BINARY_TYPE, HEADERS, JSON_TYPE, WireError, decode_binary
 from service.deps import ModelDep, SettingsDep
-from service.errors import ClientError
+from service.errors import ClientError, json_response
 from service.schemas import BatchAnswer, BatchRequest, Classification, NativeError, WindowRequest
 from service.windows import asset_spec, model_window, parse_json, read_body, request_window, resolve_asset
 
@@ -73,7 +73,7 @@ def media_type(request: Request) -> str:
              responses={200: {"model": Classification}, **_ERRORS},
              summary="Classify one window (JSON, or binary little-endian float32 samples)")
 async def classify(request: Request, served: ModelDep, settings: SettingsDep,
-                   params: Annotated[BinaryParams, Depends(binary_params)]) -> ORJSONResponse:
+                   params: Annotated[BinaryParams, Depends(binary_params)]) -> Response:
     started = time.perf_counter()
     kind = media_type(request)
     if kind not in (JSON_TYPE, BINARY_TYPE):
@@ -82,7 +82,7 @@ async def classify(request: Request, served: ModelDep, settings: SettingsDep,
     body = await read_body(request, settings.max_body_bytes)
     if kind == JSON_TYPE:
         window = await request_window(served, settings, parse_json(WindowRequest, body))
-        return ORJSONResponse(answer(served, window, started))
+        return json_response(answer(served, window, started))
     for name in ("fs_hz", "channels"):
         if getattr(params, name) is None:
             raise ClientError(422, ("query", name), f"a binary body needs {name} (query parameter or header "
@@ -93,12 +93,12 @@ async def classify(request: Request, served: ModelDep, settings: SettingsDep,
         raise ClientError(422, ("body" if exc.field == "body" else "query", exc.field), exc.message) from None
     asset = resolve_asset(asset_spec(params.preset, params.asset, "query"), served)
     window = await model_window(served, settings, current, voltage, params.fs_hz, asset, ("query",))
-    return ORJSONResponse(answer(served, window, started))
+    return json_response(answer(served, window, started))
 
 
 @router.post("/classify/batch", response_model=None, openapi_extra=body_spec("BatchRequest", binary=False),
              responses={200: {"model": BatchAnswer}, **_ERRORS}, summary="Classify several JSON windows")
-async def classify_batch(request: Request, served: ModelDep, settings: SettingsDep) -> ORJSONResponse:
+async def classify_batch(request: Request, served: ModelDep, settings: SettingsDep) -> Response:
     started = time.perf_counter()
     if media_type(request) != JSON_TYPE:
         raise ClientError(415, ("header", "content-type"), f"send {JSON_TYPE}", "unsupported_media_type")
@@ -108,4 +108,4 @@ async def classify_batch(request: Request, served: ModelDep, settings: SettingsD
                                                     f"{settings.max_batch_windows}")
     windows = [await request_window(served, settings, w, ("body", "windows", k)) for k, w in enumerate(batch.windows)]
     results = await run_in_threadpool(lambda: [answer(served, w, started) for w in windows])
-    return ORJSONResponse({"results": results})
+    return json_response({"results": results})

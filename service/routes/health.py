@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from fastapi import APIRouter
-from fastapi.responses import ORJSONResponse
+from fastapi.responses import Response
 
 from service import __version__
 from service.deps import SlotDep
+from service.errors import json_response
 from service.oip import BINARY_EXTENSION
 from service.schemas import Live, Ready, ServerMetadata
 
@@ -25,7 +26,7 @@ async def live() -> dict:
 
 @router.get("/health/ready", response_model=Ready, responses={503: {"model": Ready}},
             summary="Ready to classify: a model is loaded (503 with the reason when not)")
-async def ready(slot: SlotDep) -> ORJSONResponse:
+async def ready(slot: SlotDep) -> Response:
     if slot.ready:
-        return ORJSONResponse({"ready": True})
-    return ORJSONResponse({"ready": False, "error": slot.error}, status_code=503)
+        return json_response({"ready": True})
+    return json_response({"ready": False, "error": slot.error}, 503)
