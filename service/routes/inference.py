@@ -78,7 +78,7 @@ async def model_version_ready(name: str, version: str, slot: SlotDep) -> dict:
 
 _INFER = {"response_model": None, "responses": {200: {"model": InferResponse}, **_ERRORS},
           "openapi_extra": body_spec("InferRequest", binary=True)}
-_HeaderLength = Header(alias=HEADER_LENGTH, description="binary tensor data extension: the JSON header's length")
+_HeaderLength = Header(None, alias=HEADER_LENGTH, description="binary tensor data extension: the JSON header's length")
 
 
 @router.post("/{name}/infer", summary="Classify one window (OIP tensors)", **_INFER)
