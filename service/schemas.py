@@ -46,7 +46,8 @@ AssetSpec = PresetName | AssetData
 class WindowRequest(BaseModel):
     """One window as JSON: one array of samples per channel (channel-major)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [
+        {"current_a": [[0.0, 14.1, 0.0, -14.1, 0.0, 14.1, 0.0, -14.1]], "fs_hz": 200.0, "asset": "paper"}]})
 
     current_a: list[list[float]] = Field(description="stator current in A: [i_a] or [i_a, i_b, i_c], each an "
                                                      "array of samples", min_length=1, max_length=3)

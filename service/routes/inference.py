@@ -13,10 +13,11 @@ reasons and the evidence). An output is binary when its ``binary_data`` paramete
 from __future__ import annotations
 
 import time
+from typing import Annotated
 
 import numpy as np
 import orjson
-from fastapi import APIRouter, Header, Request
+from fastapi import APIRouter, Header, Path, Request
 from fastapi.responses import Response
 
 from monitor.serving import ServedModel, answer
@@ -30,6 +31,7 @@ from service.windows import asset_spec, model_window, parse_json, read_body, res
 
 router = APIRouter(prefix="/v2/models", tags=["inference"])
 
+Name = Annotated[str, Path(description="the model's name", examples=["default"])]
 _ERRORS = {400: {"model": OipError}, 404: {"model": OipError}, 413: {"model": OipError},
            422: {"model": OipError}, 503: {"model": OipError}}
 INPUTS = [{"name": "current_a", "datatype": "FP32", "shape": [-1, -1]},
@@ -55,24 +57,24 @@ def _metadata(served: ServedModel) -> dict:
 
 
 @router.get("/{name}", response_model=ModelMetadata, responses=_ERRORS, summary="Model metadata")
-async def model_metadata(name: str, slot: SlotDep) -> dict:
+async def model_metadata(name: Name, slot: SlotDep) -> dict:
     return _metadata(_served(slot, name, None))
 
 
 @router.get("/{name}/versions/{version}", response_model=ModelMetadata, responses=_ERRORS,
             summary="Model metadata, one version")
-async def model_version_metadata(name: str, version: str, slot: SlotDep) -> dict:
+async def model_version_metadata(name: Name, version: str, slot: SlotDep) -> dict:
     return _metadata(_served(slot, name, version))
 
 
 @router.get("/{name}/ready", response_model=ModelReady, responses=_ERRORS, summary="Model readiness")
-async def model_ready(name: str, slot: SlotDep) -> dict:
+async def model_ready(name: Name, slot: SlotDep) -> dict:
     return {"name": _served(slot, name, None).name, "ready": True}
 
 
 @router.get("/{name}/versions/{version}/ready", response_model=ModelReady, responses=_ERRORS,
             summary="Model readiness, one version")
-async def model_version_ready(name: str, version: str, slot: SlotDep) -> dict:
+async def model_version_ready(name: Name, version: str, slot: SlotDep) -> dict:
     return {"name": _served(slot, name, version).name, "ready": True}
 
 
@@ -82,13 +84,13 @@ _HeaderLength = Header(None, alias=HEADER_LENGTH, description="binary tensor dat
 
 
 @router.post("/{name}/infer", summary="Classify one window (OIP tensors)", **_INFER)
-async def infer(name: str, request: Request, slot: SlotDep, settings: SettingsDep,
+async def infer(name: Name, request: Request, slot: SlotDep, settings: SettingsDep,
                 header_length: str | None = _HeaderLength) -> Response:
     return await _infer(_served(slot, name, None), request, settings, header_length)
 
 
 @router.post("/{name}/versions/{version}/infer", summary="Classify one window (OIP tensors), one version", **_INFER)
-async def infer_version(name: str, version: str, request: Request, slot: SlotDep, settings: SettingsDep,
+async def infer_version(name: Name, version: str, request: Request, slot: SlotDep, settings: SettingsDep,
                         header_length: str | None = _HeaderLength) -> Response:
     return await _infer(_served(slot, name, version), request, settings, header_length)
 
