@@ -5,9 +5,11 @@ binary tensor extension and the JSON body; 1 and 2 workers.
 Run: python3 bench/bench_service.py [--requests 300] [--concurrency 4]  (plain printed figures, no assertions).
 
 For each body: p50/p99 of the round trip from one client sending one request at a time (stdlib http.client on
-one kept-alive connection: the thinnest client, so the figures are the server's and the loopback's), then
-requests/s from ``--concurrency`` such clients at once (threads, one connection each); the server's RSS (the
-supervisor and its workers) after the runs. In the same run, in process: ``classify_window`` on the same window
+one kept-alive connection with TCP_NODELAY, as urllib3 sets it: the thinnest client, so the figures are the
+server's and the loopback's), beside the p50 of the server-side ``latency_ms`` the answers carry (request
+arrival to answer: what the service adds, without the loopback and the scheduling of two processes), then
+requests/s from ``--concurrency`` such clients at once (threads, one connection each); the RSS of each server
+process after the runs. In the same run, in process: ``classify_window`` on the same window
 (the reference) and the JSON body's decode steps (what dominates its extra time). The issue's targets are printed
 as ratios of figures measured in this run.
 """
@@ -107,31 +109,45 @@ class Served:
                 time.sleep(0.3)
         raise RuntimeError("epg serve did not become ready")
 
-    def rss_mib(self) -> float:
-        """Resident memory of the supervisor and its descendants, in MiB."""
-        pids, total = [self.proc.pid], 0
+    def rss_mib(self) -> list[float]:
+        """Resident memory of the server process and each of its descendants, in MiB."""
+        pids, out = [self.proc.pid], []
         while pids:
-            pid = pids.pop()
+            pid = pids.pop(0)
             try:
                 status = Path(f"/proc/{pid}/status").read_text()
                 kids = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
             except OSError:
                 continue
-            total += next(int(line.split()[1]) for line in status.splitlines() if line.startswith("VmRSS:"))
+            out.append(next(int(line.split()[1]) for line in status.splitlines() if line.startswith("VmRSS:")) / 1024)
             pids += [int(k) for k in kids]
-        return total / 1024
+        return out
 
     def stop(self) -> None:
         self.proc.terminate()
         self.proc.wait(timeout=60)
 
 
-def post(conn: http.client.HTTPConnection, path: str, body: bytes, headers: dict[str, str]) -> None:
+def connect(port: int) -> http.client.HTTPConnection:
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=60)
+    conn.connect()
+    conn.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    return conn
+
+
+def post(conn: http.client.HTTPConnection, path: str, body: bytes, headers: dict[str, str]) -> bytes:
     conn.request("POST", path, body=body, headers=headers)
     r = conn.getresponse()
     data = r.read()
     if r.status != 200:
         raise RuntimeError(f"{path}: {r.status} {data[:300]!r}")
+    return data
+
+
+def server_latency_ms(data: bytes, oip: bool) -> float:
+    """The answer's server-side latency (an OIP response, JSON outputs here, carries it in its parameters)."""
+    answer = json.loads(data)
+    return answer["parameters"]["latency_ms"] if oip else answer["latency_ms"]
 
 
 def throughput(port: int, request: tuple[str, bytes, dict[str, str]], clients: int, per_client: int) -> float:
@@ -139,7 +155,7 @@ def throughput(port: int, request: tuple[str, bytes, dict[str, str]], clients: i
     barrier = threading.Barrier(clients + 1)
 
     def loop() -> None:
-        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=60)
+        conn = connect(port)
         post(conn, *request)
         barrier.wait()
         for _ in range(per_client):
@@ -180,15 +196,20 @@ def main() -> None:
         server = Served(workers)
         try:
             for name, request in reqs.items():
-                conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=60)
+                conn = connect(server.port)
                 for _ in range(20):
                     post(conn, *request)
-                p50, p99 = percentiles_ms(timed(lambda r=request, c=conn: post(c, *r), args.requests))
+                answers: list[bytes] = []
+                p50, p99 = percentiles_ms(timed(lambda r=request, c=conn, a=answers: a.append(post(c, *r)),
+                                                args.requests))
+                inside = float(np.median([server_latency_ms(a, name.startswith("OIP")) for a in answers]))
                 rps = throughput(server.port, request, args.concurrency, max(args.requests // args.concurrency, 10))
                 rows.append((workers, name, p50, p99, rps))
-                print(f"{workers} worker(s), {name:10s}: p50 {p50:6.2f} ms  p99 {p99:6.2f} ms  "
-                      f"{rps:6.1f} req/s ({args.concurrency} clients)", flush=True)
-            print(f"{workers} worker(s): server RSS {server.rss_mib():.0f} MiB (supervisor + workers)")
+                print(f"{workers} worker(s), {name:10s}: p50 {p50:6.2f} ms  p99 {p99:6.2f} ms  (server-side p50 "
+                      f"{inside:5.2f} ms)  {rps:6.1f} req/s ({args.concurrency} clients)", flush=True)
+            rss = server.rss_mib()
+            print(f"{workers} worker(s): RSS {' + '.join(f'{r:.0f}' for r in rss)} MiB (the server process"
+                  f"{', then its children' if len(rss) > 1 else ''})")
         finally:
             server.stop()
     print("\ntargets, as ratios in this run:")

@@ -6,6 +6,8 @@
 
 from __future__ import annotations
 
+import socket
+
 import httpx
 
 from monitor.window import Window
@@ -26,7 +28,9 @@ class RemoteClassifier:
 
     def __init__(self, url: str, *, timeout_s: float = 30.0):
         self.url = url.rstrip("/")
-        self._client = httpx.Client(base_url=self.url, timeout=timeout_s)
+        # TCP_NODELAY, as urllib3 sets it: a body sent after its headers is not held back for the server's ACK
+        transport = httpx.HTTPTransport(socket_options=[(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)])
+        self._client = httpx.Client(base_url=self.url, timeout=timeout_s, transport=transport)
 
     def classify(self, window: Window) -> dict:
         """The service's answer for ``window`` (:func:`monitor.serving.answer`'s dict), at the window's own rate
