@@ -22,6 +22,7 @@ def _commands() -> set[str]:
 def test_the_parser_holds_every_packages_commands():
     assert {"simulate", "bifurcate", "regime-map", "dataset", "compare-paper", "calibrate", "wear"} <= _commands()
     assert {"train", "evaluate", "score", "classify"} <= _commands()
+    assert {"serve", "api-spec"} <= _commands()
 
 
 def test_version_and_python_dash_m(capsys):
@@ -53,6 +54,6 @@ def test_the_wheel_carries_the_face_and_the_model(tmp_path):
     (wheel,) = tmp_path.glob("epg-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
     assert {"epg/cli.py", "epg/__main__.py", "monitor/models/default.skops", "monitor/models/default.card.json",
-            "sim/asset.py"} <= names
+            "sim/asset.py", "service/app.py", "service/routes/classify.py"} <= names
     entry = next(n for n in names if n.endswith("entry_points.txt"))
     assert "epg = epg.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()
