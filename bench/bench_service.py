@@ -195,6 +195,15 @@ def main() -> None:
     for workers in (1, 2):
         server = Served(workers)
         try:
+            floor = connect(server.port)
+
+            def live(c=floor) -> None:
+                c.request("GET", "/v2/health/live")
+                c.getresponse().read()
+
+            timed(live, 20)
+            print(f"{workers} worker(s), GET /v2/health/live (the HTTP floor): p50 "
+                  f"{percentiles_ms(timed(live, args.requests))[0]:.2f} ms")
             for name, request in reqs.items():
                 conn = connect(server.port)
                 for _ in range(20):
