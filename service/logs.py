@@ -3,6 +3,8 @@ collectors; one dict config for uvicorn's loggers and the service's."""
 
 from __future__ import annotations
 
+from pythonjsonlogger.core import RESERVED_ATTRS
+
 from service.settings import Settings
 
 _JSON_FIELDS = "%(asctime)s %(levelname)s %(name)s %(message)s"
@@ -12,7 +14,8 @@ def log_config(settings: Settings) -> dict:
     """A :func:`logging.config.dictConfig` dict for ``settings.log_format`` and ``settings.log_level``."""
     if settings.log_format == "json":
         formatter = {"()": "pythonjsonlogger.json.JsonFormatter", "fmt": _JSON_FIELDS,
-                     "rename_fields": {"asctime": "time", "levelname": "level", "name": "logger"}}
+                     "rename_fields": {"asctime": "time", "levelname": "level", "name": "logger"},
+                     "reserved_attrs": [*RESERVED_ATTRS, "color_message"]}  # uvicorn's ANSI-coloured copy
         access = formatter
     else:
         formatter = {"()": "uvicorn.logging.DefaultFormatter", "fmt": "%(levelprefix)s %(name)s: %(message)s"}

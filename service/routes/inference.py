@@ -27,6 +27,7 @@ from service.errors import ClientError
 from service.oip import HEADER_LENGTH, TensorError, decode_tensors, encode_tensor, pack, split_body
 from service.routes.classify import body_spec
 from service.schemas import InferRequest, InferResponse, ModelMetadata, ModelReady, OipError
+from service.settings import Settings
 from service.windows import asset_spec, model_window, parse_json, read_body, resolve_asset
 
 router = APIRouter(prefix="/v2/models", tags=["inference"])
@@ -95,7 +96,7 @@ async def infer_version(name: Name, version: str, request: Request, slot: SlotDe
     return await _infer(_served(slot, name, version), request, settings, header_length)
 
 
-async def _infer(served: ServedModel, request: Request, settings, header_length: str | None) -> Response:
+async def _infer(served: ServedModel, request: Request, settings: Settings, header_length: str | None) -> Response:
     started = time.perf_counter()
     body = await read_body(request, settings.max_body_bytes)
     try:
