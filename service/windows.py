@@ -25,7 +25,9 @@ M = TypeVar("M", bound=BaseModel)
 
 
 async def read_body(request: Request, limit: int) -> bytes:
-    """The request body, or 413 as soon as it passes ``limit`` bytes (announced or streamed)."""
+    """The request body, or 413 as soon as it passes ``limit`` bytes (announced or streamed). Not FastAPI's
+    ``max_body_size``: its 413 is plain text from outside the app's exception handlers, where the native routes
+    answer JSON naming the limit and the Open Inference Protocol wants ``{"error": ...}``."""
     announced = request.headers.get("content-length")
     if announced is not None and announced.isdigit() and int(announced) > limit:
         raise ClientError(413, ("body",), f"{announced} bytes is over the limit of {limit} bytes", "too_large")
