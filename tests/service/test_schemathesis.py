@@ -20,8 +20,8 @@ def test_no_server_error_for_generated_requests(server, tmp_path):
     run = subprocess.run(
         ["schemathesis", "run", str(ROOT / "api-spec" / "openapi.json"), "--url", server.url,
          "--checks", "not_a_server_error", "--max-examples", str(MAX_EXAMPLES), "--phases", "examples,coverage,fuzzing",
-         "--workers", "1", "--seed", "14", "--request-timeout", "30", "--report", "json", "--report-json-path",
-         str(report)], capture_output=True, text=True, timeout=600)
+         "--workers", "1", "--seed", "14", "--request-timeout", "30", "--generation-database", "none", "--report",
+         "json", "--report-json-path", str(report)], cwd=tmp_path, capture_output=True, text=True, timeout=600)
     result = json.loads(report.read_text())
     cases = result["test_cases"]
     print(f"schemathesis: {result['operations']['tested']} operations, {cases['generated']} cases run, "
