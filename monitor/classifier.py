@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
@@ -270,7 +271,10 @@ def classifier_step(model: Pipeline) -> RegimeClassifier:
 class Prediction:
     """What serving answers for one window. ``status``: ``classified``, ``abstained`` (evidence too weak for a
     class), ``implausible`` (unlike the asset's motor) or ``refused`` (quality gate); the label is ``unknown``
-    for all but the first. ``period`` is None unless the period's evidence stands above the noise floor."""
+    for all but the first. ``period`` is None unless the period's evidence stands above the noise floor.
+    ``evidence``: the window's named features (dB re the fundamental, margins in dB, Hz, A; None where a feature
+    is undefined), empty for a refused or implausible window; what a person checks a label against, so the REST
+    answer carries it beside :meth:`to_dict`'s content."""
 
     label: str
     status: str
@@ -279,6 +283,7 @@ class Prediction:
     quality: Verdict
     plausibility: Verdict
     reasons: tuple[Reason, ...]
+    evidence: dict[str, float | None] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {"label": self.label, "status": self.status, "probabilities": self.probabilities,
@@ -319,7 +324,10 @@ def classify_window(model: Pipeline, window: Window) -> Prediction:
         if label == "periodic":
             period, why = reported_period(clf, features, analysis.features, row)
             reasons = reasons + why
-    return Prediction(label, status, probabilities, period, analysis.quality, analysis.plausibility, reasons)
+    evidence = {} if not analysis.usable else {
+        name: (v if math.isfinite(v) else None)
+        for name, v in zip(_names(features), analysis.features.tolist(), strict=True)}
+    return Prediction(label, status, probabilities, period, analysis.quality, analysis.plausibility, reasons, evidence)
 
 
 def reported_period(clf: RegimeClassifier, step: WindowFeatures, features: np.ndarray,
@@ -333,7 +341,7 @@ def reported_period(clf: RegimeClassifier, step: WindowFeatures, features: np.nd
         return None, (Reason("period_uncertain", f"period classifier: n = {n} with probability {prob:.2f}"),)
     if n == 1:
         return 1, ()
-    column = _columns(tuple(step.get_feature_names_out()))
+    column = _columns(_names(step))
     below, above = line_names(1 / n)
     if below not in column:
         return None, (Reason("period_undetectable", f"no line feature at f_mesh/{n}"),)
@@ -344,6 +352,10 @@ def reported_period(clf: RegimeClassifier, step: WindowFeatures, features: np.nd
                                                     f"{line - floor:.1f} dB above the noise floor, under "
                                                     f"{PERIOD_MARGIN_DB:g} dB"),)
     return int(n), ()
+
+
+def _names(step: WindowFeatures) -> tuple[str, ...]:
+    return tuple(str(n) for n in step.get_feature_names_out())
 
 
 @lru_cache(maxsize=8)
