@@ -70,12 +70,15 @@ def _labelled(path: Path):
         raise ParameterError(f"--dataset {path}: {exc}") from None
 
 
-def _load_model(path: Path):
-    served = _served(path)
+def model_and_card(path: Path):
+    """A ``--model`` argument's pipeline and card; a file that is missing or refused is a ParameterError (exit 2).
+    Shared by every command that takes ``--model`` (here and in :mod:`monitor.ingest.cli`)."""
+    served = served_model(path)
     return served.model, served.card
 
 
-def _served(path: Path):
+def served_model(path: Path):
+    """A ``--model`` argument as a :class:`monitor.serving.ServedModel`, refused as a ParameterError."""
     from monitor.serving import load_served
 
     try:
@@ -108,7 +111,7 @@ def _scoring_args(p: argparse.ArgumentParser, out_help: str) -> None:
 def _evaluate(args: argparse.Namespace) -> int:
     from monitor.evaluate import evaluate, markdown, write_report
 
-    model, card = _load_model(args.model)
+    model, card = model_and_card(args.model)
     cv = card.get("metrics", {}).get("cv", {})
     data = _labelled(args.dataset)
     report = evaluate(model, data, n_folds=args.folds or cv.get("folds", 5),
@@ -134,7 +137,7 @@ def _add_score(sub) -> None:
 def _score(args: argparse.Namespace) -> int:
     from monitor.evaluate import score, score_markdown, write_score
 
-    model, card = _load_model(args.model)
+    model, card = model_and_card(args.model)
     data = _labelled(args.dataset)
     w = data.windows[0]
     if (w.fs_hz, w.duration_s) != (card["sample_rate_hz"], card["window_s"]):
@@ -185,7 +188,7 @@ def _classify(args: argparse.Namespace) -> int:
 
         served, card = None, read_card(card_path(args.model))
     else:
-        served = _served(args.model)
+        served = served_model(args.model)
         card = served.card
     asset = Asset.from_preset(get_preset(args.preset)) if args.preset else Asset.from_dict(card["asset"])
     try:

@@ -81,7 +81,7 @@ def _add_replay(sub) -> None:
 
 def _ingestion(args: argparse.Namespace, settings):
     """The ingestion for the arguments, and the model hash for the verdict frames."""
-    from monitor.cli import _load_model
+    from monitor.cli import model_and_card
     from monitor.ingest.ingestion import Ingestion, LocalClassifier
     from monitor.model_card import read_card
     from sim.asset import Asset
@@ -94,7 +94,7 @@ def _ingestion(args: argparse.Namespace, settings):
         card = read_card(card_path)
         classify = _remote(args.service)
     else:
-        model, card = _load_model(args.model)
+        model, card = model_and_card(args.model)
         classify = LocalClassifier(model, card)
     for a in args.asset_id or ():
         if not 0 <= a <= 15:

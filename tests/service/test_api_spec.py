@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from conftest import ROOT
+from live_server import ROOT
 
 from epg.cli import main
 from service.cli import spec_text

@@ -7,7 +7,7 @@ import shutil
 import subprocess
 
 import pytest
-from conftest import ROOT
+from live_server import ROOT
 
 pytestmark = pytest.mark.slow
 

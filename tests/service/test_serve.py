@@ -12,7 +12,7 @@ from pathlib import Path
 import httpx
 import numpy as np
 import pytest
-from conftest import ROOT, Server
+from live_server import ROOT, Server
 
 from monitor.remote import RemoteClassifier, RemoteError
 from monitor.wire import encode_binary

@@ -3,7 +3,6 @@ served for Prometheus, pacing and the summary, ``--service`` through monitor.rem
 
 from __future__ import annotations
 
-import importlib.util
 import io
 import json
 import threading
@@ -100,8 +99,6 @@ def test_metrics_endpoint_serves_the_counters():
     assert "epg_can_frames_total" in text and 'epg_can_windows_total{status="classified"}' in text
 
 
-@pytest.mark.skipif(importlib.util.find_spec("monitor.remote") is None,
-                    reason="monitor.remote (the REST client) is on the service branch; the lead runs this merged")
 @pytest.mark.slow
 def test_replay_through_the_service_gives_the_same_regimes(tmp_path):
     import socket

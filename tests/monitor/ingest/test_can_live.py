@@ -137,6 +137,7 @@ def _netns_ok() -> str | None:
 
 
 @pytest.mark.slow
+@pytest.mark.system
 @pytest.mark.skipif(_netns_ok() is not None, reason=str(_netns_ok()))
 def test_udp_multicast_between_processes_in_a_private_netns():
     """``epg monitor`` in one process, a meter node replaying fd6.blf in another, over udp_multicast on the
