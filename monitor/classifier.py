@@ -28,7 +28,7 @@ from sklearn.pipeline import Pipeline
 
 from monitor.analysis import current_spectrum, estimate_speed, window_rows
 from monitor.estimators import default_estimator
-from monitor.features import CurrentFeatures, line_names
+from monitor.features import CurrentFeatures, WindowTransformerMixin, line_names
 from monitor.plausibility import DEFAULT_PLAUSIBILITY, PlausibilityLimits, plausibility
 from monitor.quality import DEFAULT_LIMITS, QualityLimits, Reason, Verdict, assess
 from monitor.window import Window
@@ -85,7 +85,7 @@ class WindowAnalysis:
 _DEFAULT_FEATURES = CurrentFeatures()
 
 
-class WindowFeatures(TransformerMixin, BaseEstimator):
+class WindowFeatures(WindowTransformerMixin, TransformerMixin, BaseEstimator):
     """Windows → features (n_windows, n_features), a NaN row for each window the quality gate refuses or the
     plausibility check rejects (the classifier answers those ``unknown``); stateless. ``features``: a
     :class:`CurrentFeatures` (default parameters when None), computed from the spectrum the gate made.
@@ -96,12 +96,6 @@ class WindowFeatures(TransformerMixin, BaseEstimator):
         self.features = features
         self.quality_limits = quality_limits
         self.plausibility_limits = plausibility_limits
-
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.requires_fit = False
-        tags.input_tags.two_d_array = False
-        return tags
 
     @property
     def _features(self) -> CurrentFeatures:

@@ -71,7 +71,18 @@ FLOOR_MARGIN_FEATURES = ("floor_band_margin_db", "floor_mesh_margin_db", "envelo
 INCOMMENSURATE_FEATURES = ("envelope_incommensurate_db", "envelope_incommensurate_prominence_db")
 
 
-class CurrentFeatures(TransformerMixin, BaseEstimator):
+class WindowTransformerMixin:
+    """For transformers of :class:`monitor.window.Window` sequences: nothing to fit, and the input is a list of
+    windows, not a 2-D array (scikit-learn's estimator checks read these tags)."""
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.requires_fit = False
+        tags.input_tags.two_d_array = False
+        return tags
+
+
+class CurrentFeatures(WindowTransformerMixin, TransformerMixin, BaseEstimator):
     """Windows (a sequence of :class:`monitor.window.Window`) → features (n_windows, n_features); stateless.
 
     Parameters: ``line_ratios`` r of the lines f_s ± r·f_mesh and r·f_mesh (envelope); ``search_hz`` the
@@ -96,12 +107,6 @@ class CurrentFeatures(TransformerMixin, BaseEstimator):
         self.max_harmonic = max_harmonic
         self.max_denominator = max_denominator
         self.octave_centres_hz = octave_centres_hz
-
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.requires_fit = False
-        tags.input_tags.two_d_array = False
-        return tags
 
     def fit(self, X: Sequence[Window], y: object = None) -> CurrentFeatures:
         """Nothing to learn; checks the parameters (sklearn validates in fit, not in ``__init__``)."""

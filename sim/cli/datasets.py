@@ -43,6 +43,7 @@ def _add_dataset(sub) -> None:
     add_label_flags(p)
     p.set_defaults(func=_dataset)
 
+
 def _dataset(args: argparse.Namespace) -> int:
     from sim.dataset import DatasetConfig, generate, parse_ranges, parse_snrs
     from sim.labels import LabelOptions

@@ -28,7 +28,9 @@ _OP_FLAGS = {
     "oil_follows_temperature": "oil_follows_temperature",
 }
 
+
 _LOAD_FIELDS = ("current_a", "stator_current_a", "load_torque_nm")
+
 
 def _friction(text: str) -> tuple[str, float | None]:
     """``--friction``: a model name, or a number (constant μ; 0 switches friction off)."""
@@ -39,6 +41,7 @@ def _friction(text: str) -> tuple[str, float | None]:
         return "constant", float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"invalid friction {text!r}: give xu, benedict-kelley or a number") from None
+
 
 def add_op_flags(p: argparse.ArgumentParser) -> None:
     """The paper's knobs and the preset; defaults (the paper's baseline) are applied later, so that a config
@@ -66,6 +69,7 @@ def add_op_flags(p: argparse.ArgumentParser) -> None:
                    help="take the oil viscosity at the gear temperature rise (off)")
     p.add_argument("--seed", type=int, help="seed of the asymmetric planet perturbation (0)")
 
+
 def op_from_args(args: argparse.Namespace, base: dict) -> OperatingPoint:
     """Operating point: OperatingPoint defaults, then ``base`` (a field dict), then the flags given explicitly.
 
@@ -85,6 +89,7 @@ def op_from_args(args: argparse.Namespace, base: dict) -> OperatingPoint:
     values.update(explicit)
     return OperatingPoint(**{f.name: values[f.name] for f in fields(OperatingPoint)})
 
+
 def add_label_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--section-points", type=int, default=2000, help="section points labelled per point (2000)")
     p.add_argument("--lyapunov-returns", type=int, default=2000,
@@ -92,6 +97,7 @@ def add_label_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=2, help="processes (2: one per core)")
     p.add_argument("--out", type=Path, required=True, help="output folder; rerun the same command to resume")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+
 
 def sweep_progress(quiet: bool):
     from tqdm import tqdm

@@ -36,6 +36,7 @@ def _add_simulate(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_simulate)
 
+
 def _simulate(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -83,6 +84,7 @@ def _simulate(args: argparse.Namespace) -> int:
                             f"partial data written to {args.out}/")
     return 0
 
+
 def _add_wear(sub) -> None:
     p = sub.add_parser("wear", help="Archard wear prognosis over operating hours: table, CSV, figure",
                        description="Integrate Archard wear (Flodin–Andersson single-point form) of the sun, planet "
@@ -101,6 +103,7 @@ def _add_wear(sub) -> None:
     p.add_argument("--out", type=Path, default=Path("wear"), help="output folder (wear/)")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
     p.set_defaults(func=_wear)
+
 
 def _wear(args: argparse.Namespace) -> int:
     from dataclasses import replace

@@ -40,6 +40,7 @@ def _add_bifurcate(sub) -> None:
     add_op_flags(p)
     p.set_defaults(func=_bifurcate)
 
+
 def _add_regime_map(sub) -> None:
     from sim.sweep import KNOBS
 
@@ -56,6 +57,7 @@ def _add_regime_map(sub) -> None:
     add_op_flags(p)
     p.set_defaults(func=_regime_map)
 
+
 def _axis(knob: str, start: float | None, stop: float | None, n: int) -> list[float]:
     from sim.sweep import KNOBS
 
@@ -64,6 +66,7 @@ def _axis(knob: str, start: float | None, stop: float | None, n: int) -> list[fl
         raise ParameterError(f"the number of points must be >= 1, got {n}")
     return np.linspace(lo if start is None else start, hi if stop is None else stop, n).round(12).tolist()
 
+
 def _spec(args: argparse.Namespace, kind: str, axes: tuple, base: OperatingPoint):
     from sim.labels import LabelOptions
     from sim.sweep import SweepSpec
@@ -71,6 +74,7 @@ def _spec(args: argparse.Namespace, kind: str, axes: tuple, base: OperatingPoint
     opts = LabelOptions(section_points=args.section_points, lyapunov_returns=args.lyapunov_returns)
     return SweepSpec(kind=kind, preset=args.preset or DEFAULT_PRESET, axes=axes, baseline=asdict(base),
                      options=asdict(opts), fresh=getattr(args, "fresh", False), seed=args.seed or 0)
+
 
 def _bifurcate(args: argparse.Namespace) -> int:
     from sim import sweep
@@ -96,6 +100,7 @@ def _bifurcate(args: argparse.Namespace) -> int:
     _report(records, wall, args.out)
     return 0
 
+
 def _regime_map(args: argparse.Namespace) -> int:
     from sim import sweep
     from sim.plots import regime_map
@@ -117,6 +122,7 @@ def _regime_map(args: argparse.Namespace) -> int:
     _report(records, wall, args.out)
     return 0
 
+
 def _values(text: str | None) -> list[float]:
     if not text:
         return []
@@ -125,12 +131,14 @@ def _values(text: str | None) -> list[float]:
     except ValueError:
         raise ParameterError(f"--figures-at takes comma-separated numbers, got {text!r}") from None
 
+
 def _report(records: list[dict], wall: float, out: Path) -> None:
     from collections import Counter
 
     counts = Counter(r["regime"] if r["regime"] != "periodic" else f"periodic-{r['period']}" for r in records)
     print(f"wrote {out}/ ({len(records)} points in {wall:.1f} s this run): "
           + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+
 
 def _add_compare_paper(sub) -> None:
     p = sub.add_parser("compare-paper", help="regenerate docs/paper-comparison.md: the paper's claims vs epg's sweeps",
@@ -145,6 +153,7 @@ def _add_compare_paper(sub) -> None:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_compare_paper)
 
+
 def _compare_paper(args: argparse.Namespace) -> int:
     from sim.labels import LabelOptions
     from sim.paper import compare
@@ -157,6 +166,7 @@ def _compare_paper(args: argparse.Namespace) -> int:
     print(f"wrote {path}")
     return 0
 
+
 def _add_calibrate(sub) -> None:
     p = sub.add_parser("calibrate", help="rerun the calibration of the paper preset and write calibration.md",
                        description="Coarse sweeps of each candidate parameter set (Option A/B, tooth counts); "
@@ -166,6 +176,7 @@ def _add_calibrate(sub) -> None:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_calibrate)
+
 
 def _calibrate(args: argparse.Namespace) -> int:
     from sim.calibrate import calibrate
