@@ -146,6 +146,18 @@ def diagnostic_blocks(diag: np.ndarray, n_planets: int) -> dict[str, np.ndarray]
 
 
 @jit(inline="always")
+def _mesh_stiffness(stiffness_model, k_mean, eps, table, first, cph, sph, cos_offset, sin_offset, phase_cycles):
+    """One mesh's (cos, sin) of its angle φ_s − offset, by rotating the sun's (one sincos per call, not per mesh),
+    and its (k, dk/dφ): Fourier k_m(1 + ε cos) or the tabulated potential-energy stiffness from row ``first``."""
+    c = cph * cos_offset + sph * sin_offset
+    s = sph * cos_offset - cph * sin_offset
+    if stiffness_model == STIFFNESS_FOURIER:
+        return c, s, k_mean * (1.0 + eps * c), -k_mean * eps * s
+    k, dk = table_stiffness(table, phase_cycles, first)
+    return c, s, k, dk
+
+
+@jit(inline="always")
 def _mechanics(y, p, dydt, diag):
     """Evaluate dy/dt; when ``diag`` is non-empty also fill the diagnostic row (powers, energies, forces)."""
     n = p.n_planets
@@ -184,14 +196,9 @@ def _mechanics(y, p, dydt, diag):
         wp = y[10 + n + i]
         u_sp = y[6 + i]
         du_sp = p.rb_s * ws - p.rb_p * wp
-        # Sun–planet mesh: cos/sin of (φ_s − offset) by rotation, one sincos per call.
-        c = cph * p.cos_sp[i] + sph * p.sin_sp[i]
-        s = sph * p.cos_sp[i] - cph * p.sin_sp[i]
-        if p.stiffness_model == STIFFNESS_FOURIER:
-            k = p.k_sp * (1.0 + p.eps * c)
-            dk = -p.k_sp * p.eps * s
-        else:
-            k, dk = table_stiffness(p.k_table, (phi_s - p.off_sp[i]) / TWO_PI)
+        # Sun–planet mesh.
+        c, s, k, dk = _mesh_stiffness(p.stiffness_model, p.k_sp, p.eps, p.k_table, 0, cph, sph, p.cos_sp[i],
+                                      p.sin_sp[i], (phi_s - p.off_sp[i]) / TWO_PI)
         de = p.e_a * c
         d = u_sp - p.e_a * s
         f = dead_zone(d, p.b_sp)
@@ -206,13 +213,8 @@ def _mechanics(y, p, dydt, diag):
             torque_p += tf2
             p_friction += pf
         # Ring–planet mesh.
-        c = cph * p.cos_rp[i] + sph * p.sin_rp[i]
-        s = sph * p.cos_rp[i] - cph * p.sin_rp[i]
-        if p.stiffness_model == STIFFNESS_FOURIER:
-            k_r = p.k_rp * (1.0 + p.eps * c)
-            dk_r = -p.k_rp * p.eps * s
-        else:
-            k_r, dk_r = table_stiffness(p.k_table, (phi_s - p.off_rp[i]) / TWO_PI, TABLE_POINTS)
+        c, s, k_r, dk_r = _mesh_stiffness(p.stiffness_model, p.k_rp, p.eps, p.k_table, TABLE_POINTS, cph, sph,
+                                          p.cos_rp[i], p.sin_rp[i], (phi_s - p.off_rp[i]) / TWO_PI)
         de_r = p.e_a * c
         d_r = u_sr - u_sp - p.e_a * s
         f_r = dead_zone(d_r, p.b_rp)
