@@ -1,5 +1,8 @@
 """The routes' dependencies (FastAPI ``Annotated`` forms): the settings and the active model, both held by the
-app's state, so tests and part 2's registry swap them without touching a route."""
+app's state, so tests and part 2's registry swap them without touching a route.
+
+All ``async def``: FastAPI runs a plain ``def`` dependency in its thread pool, a hop of a few tenths of a
+millisecond each that these reads of the app's state do not need (four per classify request before)."""
 
 from __future__ import annotations
 
@@ -12,15 +15,15 @@ from service.models import ModelSlot
 from service.settings import Settings
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def get_slot(request: Request) -> ModelSlot:
+async def get_slot(request: Request) -> ModelSlot:
     return request.app.state.models
 
 
-def get_model(slot: Annotated[ModelSlot, Depends(get_slot)]) -> ServedModel:
+async def get_model(slot: Annotated[ModelSlot, Depends(get_slot)]) -> ServedModel:
     """The active model; :class:`service.models.ModelNotReady` (→ 503) when there is none."""
     return slot.active()
 

@@ -6,7 +6,7 @@ import time
 from dataclasses import dataclass
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Header, Query, Request
+from fastapi import APIRouter, Depends, Request
 from fastapi.responses import Response
 from starlette.concurrency import run_in_threadpool
 
@@ -25,12 +25,30 @@ _ERRORS = {413: {"model": NativeError, "description": "body over the limit"},
            503: {"model": NativeError, "description": "no model is being served"}}
 
 
+#: A binary body's parameters (:mod:`monitor.wire`): name -> (type, description); each a query parameter, else
+#: its ``X-Epg-*`` header. Read by :func:`binary_params` and documented in the spec from this one table.
+BINARY_PARAMS: dict[str, tuple[type, str]] = {
+    "fs_hz": (float, "binary body: sample rate in Hz"),
+    "channels": (int, "binary body: 1, 3, 4 or 6 columns"),
+    "samples": (int, "binary body: samples per channel (a check)"),
+    "dtype": (str, "binary body: float32 (default) or float64"),
+    "preset": (str, "binary body: the asset as a preset's name"),
+    "asset": (str, "binary body: the asset's data as JSON"),
+}
+_SCHEMA_TYPES = {float: "number", int: "integer", str: "string"}
+
+
 def body_spec(schema: str, binary: bool) -> dict:
-    """The OpenAPI requestBody of a route that reads its body itself (the schemas are the app's components)."""
+    """The OpenAPI requestBody of a route that reads its body itself (the schemas are the app's components) and,
+    for a binary body, its parameters."""
     content = {JSON_TYPE: {"schema": {"$ref": f"#/components/schemas/{schema}"}}}
-    if binary:
-        content[BINARY_TYPE] = {"schema": {"type": "string", "format": "binary"}}
-    return {"requestBody": {"required": True, "content": content}}
+    if not binary:
+        return {"requestBody": {"required": True, "content": content}}
+    content[BINARY_TYPE] = {"schema": {"type": "string", "format": "binary"}}
+    parameters = [{"name": name if where == "query" else HEADERS[name], "in": where, "required": False,
+                   "description": text, "schema": {"type": _SCHEMA_TYPES[kind]}}
+                  for where in ("query", "header") for name, (kind, text) in BINARY_PARAMS.items()]
+    return {"requestBody": {"required": True, "content": content}, "parameters": parameters}
 
 
 @dataclass
@@ -45,24 +63,20 @@ class BinaryParams:
     asset: str | None
 
 
-def binary_params(
-        fs_hz: Annotated[float | None, Query(description="binary body: sample rate in Hz")] = None,
-        channels: Annotated[int | None, Query(description="binary body: 1, 3, 4 or 6 columns")] = None,
-        samples: Annotated[int | None, Query(description="binary body: samples per channel (a check)")] = None,
-        dtype: Annotated[str | None, Query(description="binary body: float32 (default) or float64")] = None,
-        preset: Annotated[str | None, Query(description="binary body: the asset as a preset's name")] = None,
-        asset: Annotated[str | None, Query(description="binary body: the asset's data as JSON")] = None,
-        h_fs_hz: Annotated[float | None, Header(alias=HEADERS["fs_hz"])] = None,
-        h_channels: Annotated[int | None, Header(alias=HEADERS["channels"])] = None,
-        h_samples: Annotated[int | None, Header(alias=HEADERS["samples"])] = None,
-        h_dtype: Annotated[str | None, Header(alias=HEADERS["dtype"])] = None,
-        h_preset: Annotated[str | None, Header(alias=HEADERS["preset"])] = None,
-        h_asset: Annotated[str | None, Header(alias=HEADERS["asset"])] = None) -> BinaryParams:
-    def pick(q, h):
-        return q if q is not None else h
-
-    return BinaryParams(pick(fs_hz, h_fs_hz), pick(channels, h_channels), pick(samples, h_samples),
-                        pick(dtype, h_dtype), pick(preset, h_preset), pick(asset, h_asset))
+async def binary_params(request: Request) -> BinaryParams:
+    """The binary parameters read straight off the query and the headers: FastAPI's own parameter parsing cost
+    ~1.5 ms a request for these twelve optional fields, more than the rest of the service's glue together."""
+    values: dict[str, object] = {}
+    for name, (kind, _) in BINARY_PARAMS.items():
+        raw, loc = request.query_params.get(name), ("query", name)
+        if raw is None:
+            raw, loc = request.headers.get(HEADERS[name]), ("header", HEADERS[name])
+        try:
+            values[name] = None if raw is None else kind(raw)
+        except ValueError:
+            raise ClientError(422, loc, f"must be {'an integer' if kind is int else 'a number'}, got {raw!r}",
+                              f"{kind.__name__}_parsing") from None
+    return BinaryParams(**values)
 
 
 def media_type(request: Request) -> str:
