@@ -39,16 +39,18 @@ _SCHEMA_TYPES = {float: "number", int: "integer", str: "string"}
 
 
 def body_spec(schema: str, binary: bool) -> dict:
-    """The OpenAPI requestBody of a route that reads its body itself (the schemas are the app's components) and,
-    for a binary body, its parameters."""
+    """The OpenAPI requestBody of a route that reads its body itself (the schemas are the app's components)."""
     content = {JSON_TYPE: {"schema": {"$ref": f"#/components/schemas/{schema}"}}}
-    if not binary:
-        return {"requestBody": {"required": True, "content": content}}
-    content[BINARY_TYPE] = {"schema": {"type": "string", "format": "binary"}}
-    parameters = [{"name": name if where == "query" else HEADERS[name], "in": where, "required": False,
-                   "description": text, "schema": {"type": _SCHEMA_TYPES[kind]}}
-                  for where in ("query", "header") for name, (kind, text) in BINARY_PARAMS.items()]
-    return {"requestBody": {"required": True, "content": content}, "parameters": parameters}
+    if binary:
+        content[BINARY_TYPE] = {"schema": {"type": "string", "format": "binary"}}
+    return {"requestBody": {"required": True, "content": content}}
+
+
+def _binary_params_spec() -> list[dict]:
+    """The OpenAPI parameters of :data:`BINARY_PARAMS`: each as a query parameter and as its header."""
+    return [{"name": name if where == "query" else HEADERS[name], "in": where, "required": False,
+             "description": text, "schema": {"type": _SCHEMA_TYPES[kind]}}
+            for where in ("query", "header") for name, (kind, text) in BINARY_PARAMS.items()]
 
 
 @dataclass
@@ -83,7 +85,8 @@ def media_type(request: Request) -> str:
     return request.headers.get("content-type", "").split(";")[0].strip().lower()
 
 
-@router.post("/classify", response_model=None, openapi_extra=body_spec("WindowRequest", binary=True),
+@router.post("/classify", response_model=None,
+             openapi_extra={**body_spec("WindowRequest", binary=True), "parameters": _binary_params_spec()},
              responses={200: {"model": Classification}, **_ERRORS},
              summary="Classify one window (JSON, or binary little-endian float32 samples)")
 async def classify(request: Request, served: ModelDep, settings: SettingsDep,
