@@ -29,7 +29,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import can  # noqa: E402
 import numpy as np  # noqa: E402
 
-from monitor.classifier import load_model  # noqa: E402
 from monitor.ingest.codec import database  # noqa: E402
 from monitor.ingest.framing import StreamFramer  # noqa: E402
 from monitor.ingest.ingestion import Ingestion, LocalClassifier  # noqa: E402
@@ -38,6 +37,7 @@ from monitor.ingest.replay import replay  # noqa: E402
 from monitor.ingest.settings import IngestSettings  # noqa: E402
 from monitor.model_card import read_card  # noqa: E402
 from monitor.models import DEFAULT_MODEL  # noqa: E402
+from monitor.serving import load_served  # noqa: E402
 from sim.asset import Asset  # noqa: E402
 from sim.params import OperatingPoint  # noqa: E402
 from sim.sensor import SensorModel  # noqa: E402
@@ -143,9 +143,7 @@ def write_log(path: Path, seconds: float) -> int:
 
 
 def replays(seconds: float) -> None:
-    model = load_model(DEFAULT_MODEL)
-    card = read_card(DEFAULT_MODEL.with_suffix(".card.json"))
-    classify = LocalClassifier(model, card)
+    classify = LocalClassifier(load_served(DEFAULT_MODEL))
     classify.warm_up(ASSET)
     with tempfile.TemporaryDirectory() as tmp:
         for suffix, length in ((".blf", seconds), (".asc", min(seconds, ASC_S))):

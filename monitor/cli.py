@@ -70,21 +70,41 @@ def _labelled(path: Path):
         raise ParameterError(f"--dataset {path}: {exc}") from None
 
 
-def model_and_card(path: Path):
-    """A ``--model`` argument's pipeline and card; a file that is missing or refused is a ParameterError (exit 2).
-    Shared by every command that takes ``--model`` (here and in :mod:`monitor.ingest.cli`)."""
-    served = served_model(path)
-    return served.model, served.card
+def load_settings(settings_class, prefix: str, **overrides):
+    """A pydantic-settings class from the environment (its ``prefix*`` variables, ``.env``) and ``overrides``; a
+    bad value is bad input (exit 2), each field at fault and what is wrong with it on one line. Shared by the
+    commands that read settings (``epg serve``, ``epg monitor``, ``epg replay``)."""
+    from pydantic import ValidationError
+
+    try:
+        return settings_class(**overrides)
+    except ValidationError as exc:
+        raise ParameterError(f"{prefix}* settings: " + "; ".join(
+            f"{'.'.join(str(x) for x in e['loc'])}: {e['msg']}" for e in exc.errors())) from None
 
 
 def served_model(path: Path):
-    """A ``--model`` argument as a :class:`monitor.serving.ServedModel`, refused as a ParameterError."""
+    """A ``--model`` argument as a :class:`monitor.serving.ServedModel`; a file that is missing or refused is a
+    ParameterError (exit 2). Shared by every command that takes ``--model`` (here and in
+    :mod:`monitor.ingest.cli`)."""
     from monitor.serving import load_served
 
     try:
         return load_served(path)
     except ValueError as exc:
         raise ParameterError(f"--model {path}: {exc}") from None
+
+
+def model_card_only(path: Path) -> dict:
+    """A ``--model`` argument's card alone, for classifying through a service (the card gives the model's rate,
+    window and asset; the service holds the model)."""
+    from monitor.model_card import read_card
+    from monitor.serving import card_path
+
+    card = card_path(path)
+    if not card.exists():
+        raise ParameterError(f"--model {path}: no card {card.name} (the model's rate, window and asset)")
+    return read_card(card)
 
 
 def _add_evaluate(sub) -> None:
@@ -111,7 +131,8 @@ def _scoring_args(p: argparse.ArgumentParser, out_help: str) -> None:
 def _evaluate(args: argparse.Namespace) -> int:
     from monitor.evaluate import evaluate, markdown, write_report
 
-    model, card = model_and_card(args.model)
+    served = served_model(args.model)
+    model, card = served.model, served.card
     cv = card.get("metrics", {}).get("cv", {})
     data = _labelled(args.dataset)
     report = evaluate(model, data, n_folds=args.folds or cv.get("folds", 5),
@@ -137,7 +158,8 @@ def _add_score(sub) -> None:
 def _score(args: argparse.Namespace) -> int:
     from monitor.evaluate import score, score_markdown, write_score
 
-    model, card = model_and_card(args.model)
+    served = served_model(args.model)
+    model, card = served.model, served.card
     data = _labelled(args.dataset)
     w = data.windows[0]
     if (w.fs_hz, w.duration_s) != (card["sample_rate_hz"], card["window_s"]):
@@ -174,7 +196,7 @@ def _classify(args: argparse.Namespace) -> int:
     import json
 
     from monitor.recording import read_signals
-    from monitor.serving import answer, card_path, format_answer
+    from monitor.serving import answer, format_answer
     from monitor.window import Window
     from sim.asset import Asset
     from sim.presets import get_preset
@@ -182,11 +204,7 @@ def _classify(args: argparse.Namespace) -> int:
     if args.fs is not None and not args.fs > 0:
         raise ParameterError(f"--fs must be a positive sample rate, got {args.fs}")
     if args.service:
-        if not card_path(args.model).exists():
-            raise ParameterError(f"--model {args.model}: no card {card_path(args.model).name} to take the asset from")
-        from monitor.model_card import read_card
-
-        served, card = None, read_card(card_path(args.model))
+        served, card = None, model_card_only(args.model)
     else:
         served = served_model(args.model)
         card = served.card

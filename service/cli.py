@@ -37,25 +37,15 @@ def add_commands(sub) -> None:
     p.set_defaults(func=_api_spec)
 
 
-def _settings(overrides: dict):
-    from pydantic import ValidationError
-
-    from service.settings import Settings
-
-    try:
-        return Settings(**overrides)
-    except ValidationError as exc:
-        raise ParameterError("; ".join(f"{'.'.join(str(x) for x in e['loc'])}: {e['msg']}"
-                                       for e in exc.errors())) from None
-
-
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
+    from monitor.cli import load_settings
     from service.logs import log_config
+    from service.settings import Settings
 
     overrides = {k: getattr(args, k) for k in _SERVE_FLAGS if getattr(args, k) is not None}
-    settings = _settings(overrides)
+    settings = load_settings(Settings, "EPG_", **overrides)
     if not settings.model_path.exists():
         raise ParameterError(f"model {settings.model_path}: no such file (--model-dir, --model-name)")
     # uvicorn's workers build the app from the environment: hand them the flags the same way

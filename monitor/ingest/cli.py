@@ -23,14 +23,10 @@ def add_commands(sub) -> None:
 
 def _settings():
     """The settings (defaults, then ``EPG_CAN_*``); a bad variable is bad input."""
-    from pydantic import ValidationError
-
+    from monitor.cli import load_settings
     from monitor.ingest.settings import IngestSettings
 
-    try:
-        return IngestSettings()
-    except ValidationError as exc:
-        raise ParameterError(f"EPG_CAN_* settings: {exc}") from None
+    return load_settings(IngestSettings, "EPG_CAN_")
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -81,21 +77,19 @@ def _add_replay(sub) -> None:
 
 def _ingestion(args: argparse.Namespace, settings):
     """The ingestion for the arguments, and the model hash for the verdict frames."""
-    from monitor.cli import model_and_card
+    from monitor.cli import model_card_only, served_model
     from monitor.ingest.ingestion import Ingestion, LocalClassifier
-    from monitor.model_card import read_card
     from sim.asset import Asset
     from sim.presets import get_preset
 
     if args.service:
-        card_path = args.model.with_suffix(".card.json")
-        if not card_path.exists():
-            raise ParameterError(f"--model {args.model}: no card {card_path.name} for the model's rate and asset")
-        card = read_card(card_path)
-        classify = _remote(args.service)
+        from monitor.remote import RemoteClassifier  # httpx, only when classifying through a service
+
+        card = model_card_only(args.model)
+        classify = RemoteClassifier(args.service).classify
     else:
-        model, card = model_and_card(args.model)
-        classify = LocalClassifier(model, card)
+        served = served_model(args.model)
+        card, classify = served.card, LocalClassifier(served)
     for a in args.asset_id or ():
         if not 0 <= a <= 15:
             raise ParameterError(f"--asset-id {a}: node ids are 0-15")
@@ -106,15 +100,6 @@ def _ingestion(args: argparse.Namespace, settings):
     ingestion = Ingestion(classify, asset, model_fs_hz=card["sample_rate_hz"], window_s=card["window_s"],
                           hop_s=hop, nodes=set(args.asset_id) if args.asset_id else None)
     return ingestion, card.get("model_hash", "")
-
-
-def _remote(url: str):
-    """``monitor.remote.RemoteClassifier`` (the REST service's client), imported only when asked for."""
-    try:
-        from monitor.remote import RemoteClassifier
-    except ImportError:
-        raise ParameterError("--service: this installation has no monitor.remote (the REST client)") from None
-    return RemoteClassifier(url).classify
 
 
 def line(result: dict) -> str:

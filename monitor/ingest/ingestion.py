@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import can
 import numpy as np
 
+from monitor.classifier import classify_window
 from monitor.ingest.codec import (
     CHANNEL_SETS,
     METER_MESSAGES,
@@ -27,6 +28,7 @@ from monitor.ingest.codec import (
 )
 from monitor.ingest.reassembly import AssetStream, WindowCut
 from monitor.ingest.stats import IngestStats
+from monitor.serving import ServedModel
 from monitor.window import Window
 from sim.asset import Asset
 
@@ -39,25 +41,21 @@ BATCH_FRAMES = 1024
 
 
 class LocalClassifier:
-    """In-process classification, as ``epg classify`` does it: the model's window of the stream
-    (:func:`monitor.recording.model_window`), then :func:`monitor.classifier.classify_window`."""
+    """In-process classification, as ``epg classify`` does it: the served model's window of the stream
+    (:meth:`monitor.serving.ServedModel.window`), then :func:`monitor.classifier.classify_window`."""
 
-    def __init__(self, model, card: dict) -> None:
-        self.model, self.card = model, card
+    def __init__(self, served: ServedModel) -> None:
+        self.served = served
 
     def __call__(self, window: Window) -> dict:
-        from monitor.classifier import classify_window
-        from monitor.recording import model_window
-
-        w = model_window(window.current_a, window.voltage_v, window.fs_hz, window.asset, self.card["sample_rate_hz"],
-                         self.card["window_s"])
-        return classify_window(self.model, w).to_dict()
+        w = self.served.window(window.current_a, window.voltage_v, window.fs_hz, window.asset)
+        return classify_window(self.served.model, w).to_dict()
 
     def warm_up(self, asset: Asset) -> None:
         """Classify one synthetic window (a clean three-phase current at the supply frequency), so that the lazy
         imports and first-call costs are paid before the bus is read, not while its frames queue up."""
-        fs = self.card["sample_rate_hz"]
-        t = np.arange(round(self.card["window_s"] * fs)) / fs
+        fs = self.served.sample_rate_hz
+        t = np.arange(round(self.served.window_s * fs)) / fs
         phase = 2 * np.pi * asset.motor.supply_frequency_hz * t[:, None] - np.array([0, 2, 4]) * np.pi / 3
         self(Window(10 * np.sin(phase), None, fs, asset))
 
