@@ -16,8 +16,7 @@ from monitor.cli import add_commands as add_monitor_commands
 from monitor.ingest.cli import add_commands as add_ingest_commands
 from service.cli import add_commands as add_service_commands
 from sim.cli import add_commands as add_sim_commands
-from sim.params import ParameterError
-from sim.simulate import SolverFailure
+from sim.params import ParameterError, SolverFailure
 
 EXIT_USAGE = 2
 EXIT_SOLVER = 3

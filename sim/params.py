@@ -19,6 +19,12 @@ class ParameterError(ValueError):
     """A parameter outside its allowed range."""
 
 
+class SolverFailure(RuntimeError):
+    """The integrator stopped before the end (step size underflow, non-finite state); what it made is kept.
+    Here beside :class:`ParameterError`, the other error the command line maps to an exit code, so that the face
+    can catch it without importing the solver at start-up."""
+
+
 def _check(obj: object, name: str, lo: float, hi: float, *, lo_open: bool = False) -> None:
     value = getattr(obj, name)
     if value is None:

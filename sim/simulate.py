@@ -304,10 +304,6 @@ def tolerances(model: Model, rtol: float) -> tuple[np.ndarray, np.ndarray]:
     return r, rtol * state_scales(model)
 
 
-class SolverFailure(RuntimeError):
-    """The integrator stopped before the end (step size underflow, non-finite state); what it made is kept."""
-
-
 @dataclass(frozen=True)
 class SimulationResult:
     """What a run gives. Arrays are sampled at ``fs_hz`` over the recorded span (after the transient)."""

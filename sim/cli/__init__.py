@@ -2,7 +2,7 @@
 compare-paper, calibrate), datasets (dataset); the flags they share in :mod:`sim.cli.options`.
 
 Registered by :mod:`epg.cli`, which owns the parser, the exit codes and the error reporting: a
-:class:`sim.params.ParameterError` is exit 2, a :class:`sim.simulate.SolverFailure` exit 3 (data kept)."""
+:class:`sim.params.ParameterError` is exit 2, a :class:`sim.params.SolverFailure` exit 3 (data kept)."""
 
 from sim.cli import datasets, runs, sweeps
 

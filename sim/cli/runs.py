@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.cli.options import add_op_flags, op_from_args
-from sim.params import OperatingPoint
+from sim.params import OperatingPoint, SolverFailure
 from sim.presets import DEFAULT_PRESET
 
 
@@ -41,7 +41,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from sim.records import inputs_dict, load_inputs, write_run
-    from sim.simulate import SolverFailure, SolverOptions, simulate, summary
+    from sim.simulate import SolverOptions, simulate, summary
 
     base = load_inputs(args.config) if args.config else {}
     op = op_from_args(args, base.get("operating_point", asdict(OperatingPoint())))
