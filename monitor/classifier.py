@@ -349,7 +349,7 @@ def reported_period(clf: RegimeClassifier, step: WindowFeatures, features: np.nd
 
 
 def _names(step: WindowFeatures) -> tuple[str, ...]:
-    return tuple(str(n) for n in step.get_feature_names_out())
+    return tuple(step.get_feature_names_out().tolist())  # the cached names array's own str objects
 
 
 @lru_cache(maxsize=8)
