@@ -14,6 +14,7 @@ import threading
 from epg import __version__
 from monitor.cli import add_commands as add_monitor_commands
 from monitor.ingest.cli import add_commands as add_ingest_commands
+from monitor.store.cli import add_commands as add_store_commands
 from service.cli import add_commands as add_service_commands
 from sim.cli import add_commands as add_sim_commands
 from sim.params import ParameterError, SolverFailure
@@ -30,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_sim_commands(sub)
     add_monitor_commands(sub)
     add_ingest_commands(sub)
+    add_store_commands(sub)
     add_service_commands(sub)
     return parser
 

@@ -7,20 +7,21 @@ from pathlib import Path
 from typing import Literal
 
 from pydantic import Field
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic_settings import SettingsConfigDict
 
 from monitor.models import DEFAULT_MODEL
+from monitor.store.settings import StoreSettings
 
 
-class Settings(BaseSettings):
-    """Where the service listens, what it serves and what it accepts."""
+class Settings(StoreSettings):
+    """Where the service listens, what it serves and what it accepts (and, from :class:`StoreSettings`, where it
+    remembers)."""
 
     model_config = SettingsConfigDict(env_prefix="EPG_", env_file=".env", extra="ignore", frozen=True)
 
     host: str = "127.0.0.1"
     port: int = Field(8000, ge=0, le=65535)
     workers: int = Field(1, ge=1, le=64, description="uvicorn worker processes")
-    data_dir: Path = Field(Path("data"), description="the store's folder (history, assets: part 2)")
     model_dir: Path = Field(DEFAULT_MODEL.parent, description="folder of the served model files (.skops + card)")
     model_name: str = Field(DEFAULT_MODEL.stem, description="the served model's file stem in model_dir")
     max_body_bytes: int = Field(64 * 2**20, ge=1024, description="request bodies over this are refused with 413")

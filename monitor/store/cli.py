@@ -1,0 +1,51 @@
+"""``epg db``: the store's schema by alembic (``upgrade``, ``current``, ``downgrade``); registered by
+:mod:`epg.cli`."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_commands(sub) -> None:
+    """Register ``db`` on ``sub`` (an argparse subparsers action)."""
+    p = sub.add_parser("db", help="the store's schema: upgrade, current, downgrade",
+                       description="Migrate the store (EPG_DATABASE_URL, or the SQLite file epg.sqlite in "
+                                   "EPG_DATA_DIR) with alembic. --url and --data-dir override the environment.")
+    actions = p.add_subparsers(dest="action", required=True, metavar="ACTION")
+    for name, text in (("upgrade", "move the schema to the newest revision (creates the store)"),
+                       ("current", "print the store's schema revision and the newest this code knows"),
+                       ("downgrade", "move the schema back to REVISION (base: drop everything)")):
+        a = actions.add_parser(name, help=text, description=text)
+        a.add_argument("--url", help="SQLAlchemy URL (EPG_DATABASE_URL)")
+        a.add_argument("--data-dir", help="folder of the SQLite store (EPG_DATA_DIR, ./data)")
+        if name == "downgrade":
+            a.add_argument("revision", help="target revision, or 'base'")
+        a.set_defaults(func=_db)
+
+
+def _db(args: argparse.Namespace) -> int:
+    import sqlalchemy.exc
+
+    from monitor.cli import load_settings
+    from monitor.store import db
+    from monitor.store.settings import StoreSettings
+    from sim.params import ParameterError
+
+    overrides = {k: v for k, v in (("database_url", args.url), ("data_dir", args.data_dir)) if v is not None}
+    url = load_settings(StoreSettings, "EPG_", **overrides).store_url
+    try:
+        engine = db.engine_for(url)
+    except sqlalchemy.exc.ArgumentError as exc:
+        raise ParameterError(f"store URL {url!r}: {exc}") from None
+    try:
+        if args.action == "upgrade":
+            db.upgrade(engine)
+        elif args.action == "downgrade":
+            db.downgrade(engine, args.revision)
+        print(f"{engine.url.render_as_string(hide_password=True)}: revision {db.revision_of(engine) or 'none'} "
+              f"(newest {db.head_revision()})")
+    except sqlalchemy.exc.OperationalError as exc:
+        raise ParameterError(f"store {engine.url.render_as_string(hide_password=True)}: {exc.orig}") from None
+    finally:
+        engine.dispose()
+    return 0
