@@ -15,6 +15,7 @@ from fastapi.openapi.utils import get_openapi
 from fastapi_offline import FastAPIOffline
 from pydantic.json_schema import models_json_schema
 
+from monitor.store import db
 from service import __version__, errors
 from service.models import ModelSlot
 from service.routes import classify, health, inference
@@ -35,8 +36,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        engine = db.engine_for(settings.store_url)
+        db.check_current(engine)  # a store behind this code is refused at start-up (epg serve migrates first)
+        app.state.store = db.sessions(engine)
         app.state.models.load()
         yield
+        engine.dispose()
 
     app = FastAPIOffline(title="epg", version=__version__, description=DESCRIPTION, lifespan=lifespan)
     app.state.settings = settings

@@ -12,7 +12,7 @@ from sim.params import ParameterError
 
 SPEC_PATH = Path("api-spec/openapi.json")
 #: epg serve's flags that override a setting, by setting name.
-_SERVE_FLAGS = ("host", "port", "workers", "model_dir", "model_name", "log_format")
+_SERVE_FLAGS = ("host", "port", "workers", "model_dir", "model_name", "data_dir", "database_url", "log_format")
 
 
 def add_commands(sub) -> None:
@@ -20,13 +20,16 @@ def add_commands(sub) -> None:
     p = sub.add_parser("serve", help="serve the classifier over HTTP (REST /v1 and Open Inference Protocol /v2)",
                        description="Start the REST service (FastAPI on uvicorn). Settings come from EPG_* "
                                    "environment variables or .env (EPG_HOST, EPG_PORT, EPG_WORKERS, EPG_MODEL_DIR, "
-                                   "EPG_MODEL_NAME, EPG_MAX_BODY_BYTES, EPG_MAX_WINDOW_S, EPG_LOG_FORMAT, ...); "
+                                   "EPG_MODEL_NAME, EPG_DATA_DIR, EPG_DATABASE_URL, EPG_API_KEY, EPG_MAX_BODY_BYTES, "
+                                   "EPG_MAX_WINDOW_S, EPG_LOG_FORMAT, ...); "
                                    "these flags override them. API documentation at /docs and /redoc.")
     p.add_argument("--host", help="interface to listen on (127.0.0.1)")
     p.add_argument("--port", type=int, help="TCP port (8000)")
     p.add_argument("--workers", type=int, help="worker processes (1)")
     p.add_argument("--model-dir", type=Path, help="folder of the model files (the shipped model's)")
     p.add_argument("--model-name", help="model file stem in --model-dir (default)")
+    p.add_argument("--data-dir", type=Path, help="the store's folder: SQLite file, model and dataset files (./data)")
+    p.add_argument("--database-url", help="the store's SQLAlchemy URL (default: SQLite in --data-dir)")
     p.add_argument("--log-format", choices=("text", "json"), help="json: one JSON object per line (text)")
     p.set_defaults(func=_serve)
 
@@ -48,6 +51,7 @@ def _serve(args: argparse.Namespace) -> int:
     settings = load_settings(Settings, "EPG_", **overrides)
     if not settings.model_path.exists():
         raise ParameterError(f"model {settings.model_path}: no such file (--model-dir, --model-name)")
+    _migrate(settings.store_url)
     # uvicorn's workers build the app from the environment: hand them the flags the same way
     os.environ.update({f"EPG_{k.upper()}": str(v) for k, v in overrides.items()})
     try:
@@ -63,6 +67,21 @@ def spec_text() -> str:
     from service.app import create_app
 
     return json.dumps(create_app().openapi(), indent=1, sort_keys=True) + "\n"
+
+
+def _migrate(url: str) -> None:
+    """Bring the store to this code's schema once, here, before uvicorn starts its workers (each worker only
+    checks it: several processes migrating one SQLite file at once would race)."""
+    import sqlalchemy.exc
+
+    from monitor.store import db
+
+    try:
+        engine = db.engine_for(url)
+        db.upgrade(engine)
+        engine.dispose()
+    except (sqlalchemy.exc.ArgumentError, sqlalchemy.exc.OperationalError) as exc:
+        raise ParameterError(f"store {url}: {exc}") from None
 
 
 def _api_spec(args: argparse.Namespace) -> int:

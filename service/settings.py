@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, SecretStr
 from pydantic_settings import SettingsConfigDict
 
 from monitor.models import DEFAULT_MODEL
@@ -29,6 +29,7 @@ class Settings(StoreSettings):
     max_window_samples: int = Field(2_000_000, ge=2, description="most samples per channel accepted")
     max_sample_rate_hz: float = Field(1e6, gt=0, description="highest sample rate accepted (decimation cost)")
     max_batch_windows: int = Field(64, ge=1, description="most windows in one /v1/classify/batch request")
+    api_key: SecretStr | None = Field(None, description="X-API-Key of the admin routes; none set: they answer 403")
     log_format: Literal["text", "json"] = Field("text", description="json: one JSON object per line")
     log_level: Literal["critical", "error", "warning", "info", "debug"] = "info"
     access_log: bool = True

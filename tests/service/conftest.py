@@ -11,6 +11,7 @@ from live_server import Server
 
 from monitor.models import DEFAULT_MODEL
 from monitor.serving import ServedModel, load_served
+from monitor.store import db
 from monitor.window import Window
 from service.app import create_app
 from service.settings import Settings
@@ -40,9 +41,23 @@ def window(run20k) -> Window:
     return Window(sw.current_a, sw.voltage_v, sw.fs_hz, Asset.from_preset(run20k.model.preset))
 
 
+def _migrated(data_dir, **overrides) -> Settings:
+    settings = Settings(data_dir=data_dir, **overrides)
+    engine = db.engine_for(settings.store_url)
+    db.upgrade(engine)
+    engine.dispose()
+    return settings
+
+
+@pytest.fixture
+def make_settings(tmp_path):
+    """``make_settings(**overrides)``: Settings over a new store, migrated as ``epg serve`` would before starting."""
+    return lambda **overrides: _migrated(tmp_path / "store", **overrides)
+
+
 @pytest.fixture(scope="module")
-def client() -> Iterator[TestClient]:
-    with TestClient(create_app(Settings())) as c:
+def client(tmp_path_factory) -> Iterator[TestClient]:
+    with TestClient(create_app(_migrated(tmp_path_factory.mktemp("store")))) as c:
         yield c
 
 

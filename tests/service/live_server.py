@@ -25,10 +25,11 @@ def free_port() -> int:
 class Server:
     """``python3 -m epg serve`` in a subprocess on a free loopback port, ready when /v2/health/ready says so."""
 
-    def __init__(self, workers: int = 1, timeout_s: float = 120.0):
+    def __init__(self, workers: int = 1, timeout_s: float = 120.0, env: dict[str, str] | None = None):
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
-        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        self.data_dir = tempfile.TemporaryDirectory(prefix="epg-serve-")  # its own store unless env names one
+        env = {**os.environ, "PYTHONPATH": str(ROOT), "EPG_DATA_DIR": self.data_dir.name, **(env or {})}
         self.log = tempfile.TemporaryFile(mode="w+")  # a file, not a pipe: a full pipe would stall the server
         self.proc = subprocess.Popen([sys.executable, "-m", "epg", "serve", "--port", str(self.port), "--workers",
                                       str(workers)], cwd=ROOT, env=env, stdout=self.log, stderr=subprocess.STDOUT)
@@ -53,3 +54,5 @@ class Server:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             return self.proc.wait()
+        finally:
+            self.data_dir.cleanup()

@@ -14,7 +14,6 @@ from monitor.window import Window
 from monitor.wire import encode_binary, encode_json
 from service.app import create_app
 from service.schemas import Classification
-from service.settings import Settings
 from sim.asset import Asset
 from sim.presets import get_preset
 
@@ -134,8 +133,8 @@ def test_bad_json_requests_are_422_naming_the_field(client, body, loc):
     assert r.json()["detail"][0]["loc"][:len(loc)] == loc, r.text
 
 
-def test_limits_body_window_media_type():
-    settings = Settings(max_body_bytes=4096, max_window_samples=100, max_batch_windows=2)
+def test_limits_body_window_media_type(make_settings):
+    settings = make_settings(max_body_bytes=4096, max_window_samples=100, max_batch_windows=2)
     from fastapi.testclient import TestClient
 
     with TestClient(create_app(settings)) as c:
