@@ -187,7 +187,7 @@ def friction(model, mu, load_n, phase_rad, w1, w2, start, end, pitch, arm2_offse
     ``load_n`` ≥ 0 is the mesh's normal load, shared by the tooth pairs in contact (the rectangular contact
     pattern, decision 6); ``phase_rad`` the mesh phase (one base pitch per 2π). A pair's share ramps in and out
     over ``SHARE_RAMP`` of a base pitch at the ends of the path of contact instead of jumping, so the friction
-    torque stays continuous, which the adaptive solver needs (README, Performance). Each pair has its own
+    torque stays continuous, which the adaptive solver needs (docs/assumptions.md). Each pair has its own
     curvature radii (friction arms) ρ1, ρ2, surface velocities u = ω ρ and sliding velocity v = u1 − u2, which
     reverses at the pitch point; its sign is smoothed by tanh(v / v_eps). ``model``: constant ``mu`` (0
     switches friction off), or μ per pair from the Xu or Benedict–Kelley formula with that pair's load, Hertz
