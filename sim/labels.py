@@ -99,6 +99,9 @@ class LabelledRun:
     observed_planet: int
     extensions: int = 0
     timings_s: dict = field(default_factory=dict)
+    #: Simulated time before the labelled record (s): the discarded transient and the records the stationarity
+    #: check found not yet stationary. The label holds from here on — a time found, not fixed.
+    settled_s: float = 0.0
 
     def to_dict(self) -> dict:
         return {**self.regime.to_dict(), "observed_planet": self.observed_planet + 1, "extensions": self.extensions,
@@ -206,4 +209,5 @@ def label_run(
     state = impact_state(result.deflection_sp_m[:, planet], max(result.model.system.b_sp, ZERO_GAP_M))
     timings = {"simulate": t1 - t0, "lyapunov": time.perf_counter() - t1,
                "simulated_s": (extensions + 1) * duration + transient_first}
-    return LabelledRun(result, regime.with_impact_state(state), planet, extensions, timings)
+    return LabelledRun(result, regime.with_impact_state(state), planet, extensions, timings,
+                       settled_s=transient_first + extensions * duration)

@@ -118,9 +118,12 @@ class SensorModel:
                 f"record too short: {n_decimated} samples at {self.fs_hz:g} Hz after decimation, need "
                 f"{self.window_samples} for a {self.window_s:g} s window plus {edge} at each end (filter edges)")
         start = int(rng.integers(edge, last + 1))
+        return {"start_sample": start, "start_s": start / self.fs_hz, **self.channel_draws(rng)}
+
+    def channel_draws(self, rng: np.random.Generator) -> dict:
+        """The draws of a window that are not its start (also a stream's, :class:`SensorStream`): noise seed,
+        each channel's gain and offset."""
         return {
-            "start_sample": start,
-            "start_s": start / self.fs_hz,
             "noise_seed": int(rng.integers(0, 2**63 - 1)),
             "current_gain": (1 + self.gain_error_std * rng.standard_normal(3)).tolist(),
             "current_offset_a": (self.current_offset_std_a * rng.standard_normal(3)).tolist(),
@@ -130,12 +133,18 @@ class SensorModel:
 
     def _window(self, cur: np.ndarray, vol: np.ndarray | None, draws: dict) -> SensorWindow:
         sl = slice(draws["start_sample"], draws["start_sample"] + self.window_samples)
-        noise = np.random.default_rng(draws["noise_seed"])
-        i = self._channel(cur[sl], self.current_snr_db, draws["current_gain"], draws["current_offset_a"],
-                          self.current_range_a, noise)
-        v = None if vol is None else self._channel(vol[sl], self.voltage_snr_db, draws["voltage_gain"],
-                                                   draws["voltage_offset_v"], self.voltage_range_v, noise)
+        i, v = self.measure(cur[sl], None if vol is None else vol[sl], draws,
+                            np.random.default_rng(draws["noise_seed"]))
         return SensorWindow(i, v, self.fs_hz, draws)
+
+    def measure(self, cur: np.ndarray, vol: np.ndarray | None, draws: dict,
+                noise: np.random.Generator) -> tuple[np.ndarray, np.ndarray | None]:
+        """Noise, gain and offset, ADC on samples already at the window rate (a window, or a stream's chunk)."""
+        i = self._channel(cur, self.current_snr_db, draws["current_gain"], draws["current_offset_a"],
+                          self.current_range_a, noise)
+        v = None if vol is None else self._channel(vol, self.voltage_snr_db, draws["voltage_gain"],
+                                                   draws["voltage_offset_v"], self.voltage_range_v, noise)
+        return i, v
 
     def _channel(self, x: np.ndarray, snr_db: float | None, gain: list[float], offset: list[float],
                  full_scale: float, noise: np.random.Generator) -> np.ndarray:
@@ -195,3 +204,40 @@ def decimate(x: np.ndarray, fs_in_hz: float, fs_out_hz: float) -> np.ndarray:
         return np.array(x, dtype=float)
     up, down = ratio.numerator, ratio.denominator
     return resample_poly(x, up, down, axis=0, window=np.array(anti_alias_filter(up, down)))
+
+
+class SensorStream:
+    """The sensor model on a continuous record that comes in chunks at the simulation rate (a running scenario):
+    measured samples out at the window rate, each output sample what decimating the whole record would give it —
+    the anti-alias filter runs across chunk boundaries, holding back :attr:`edge_in` input samples for the
+    filter's support — then noise at the SNR (re each chunk's fundamental), gain and offset, and the ADC.
+
+    The first :attr:`edge_in` input samples only feed the filter: they precede the stream's sample 0 (a
+    pre-roll). Integer decimation factors only (20 kHz to 10 kHz)."""
+
+    def __init__(self, sensor: SensorModel, fs_in_hz: float, rng: np.random.Generator) -> None:
+        ratio = _ratio(fs_in_hz, sensor.fs_hz)
+        if ratio.numerator != 1:
+            raise ParameterError(f"a sensor stream decimates by an integer factor: {fs_in_hz:g} Hz to "
+                                 f"{sensor.fs_hz:g} Hz is not one")
+        self.sensor, self.fs_in_hz, self.factor = sensor, fs_in_hz, ratio.denominator
+        self.edge_out = edge_samples(fs_in_hz, sensor.fs_hz)
+        self.edge_in = self.edge_out * self.factor
+        self.draws = sensor.channel_draws(rng)
+        self._noise = np.random.default_rng(self.draws["noise_seed"])
+        self._held = np.zeros((0, 6))
+
+    def push(self, current_a: np.ndarray, voltage_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Measured currents and voltages (m, 3) that the samples so far complete (m may be 0)."""
+        x = np.concatenate([self._held, np.hstack([_three_phase(current_a, "current_a"),
+                                                   _three_phase(voltage_v, "voltage_v")])])
+        q, e = self.factor, self.edge_in
+        m = (x.shape[0] - 1 - 2 * e) // q + 1 if x.shape[0] > 2 * e else 0
+        if m <= 0:
+            self._held = x
+            return np.zeros((0, 3)), np.zeros((0, 3))
+        support = x[:e + q * (m - 1) + e + 1]
+        y = decimate(support, self.fs_in_hz, self.sensor.fs_hz)[self.edge_out:self.edge_out + m]
+        self._held = x[q * m:]
+        i, v = self.sensor.measure(y[:, :3], y[:, 3:], self.draws, self._noise)
+        return i, v

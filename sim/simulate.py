@@ -360,12 +360,15 @@ def simulate_model(
     options: SolverOptions | None = None,
     progress=None,
     y0: np.ndarray | None = None,
+    t0_s: float = 0.0,
 ) -> SimulationResult:
     """Integrate a built model past ``transient_s`` and record ``duration_s``; ``progress(t_done, t_total)`` per
     chunk. A caller that runs one model several times (the labeller's extensions) builds it once.
 
-    ``y0`` continues from a previous run's end state (sweeps with continuation). A solver failure or a stall
-    ends the run early with the data computed so far and says so in ``stats`` and ``events``.
+    ``y0`` continues from a previous run's end state (sweeps with continuation); ``t0_s`` is then the clock at
+    that state (a scenario's elapsed time): the system is autonomous, but the supply phase of the phase currents
+    and voltages follows the clock, so a continued record joins the previous one without a phase jump. A solver
+    failure or a stall ends the run early with the data computed so far and says so in ``stats`` and ``events``.
     """
     if not duration_s > 0:
         raise ParameterError(f"duration_s = {duration_s!r} must be > 0")
@@ -375,23 +378,26 @@ def simulate_model(
     p, ix = model.system, model.index
     rtol, atol = tolerances(model, options.rtol)
     t_end = transient_s + duration_s
+    if not math.isfinite(t0_s) or t0_s < 0:
+        raise ParameterError(f"t0_s = {t0_s!r} must be finite and >= 0")
     w_floor = STALL_SPEED_FRACTION * mot.synchronous_speed_rad_s(model.preset.motor)
     stalled: list[float] = []
 
     def on_chunk(t: float, y: np.ndarray) -> bool:
         if progress is not None:
-            progress(t, t_end)
+            progress(t - t0_s, t_end)
         if y[ix.w_motor] < w_floor:
-            stalled.append(t)
+            stalled.append(t - t0_s)
             return False
         return True
 
     start = model.y0 if y0 is None else np.asarray(y0, dtype=float)
     if start.shape != model.y0.shape:
         raise ParameterError(f"y0 has shape {start.shape}, expected {model.y0.shape}")
-    traj = solve(integrate_gear, start, 0.0, t_end, p, rtol=rtol, atol=atol,
+    traj = solve(integrate_gear, start, t0_s, t0_s + t_end, p, rtol=rtol, atol=atol,
                  h_max=model.mesh_period_s / options.max_step_per_mesh, sample_dt=1.0 / options.sample_rate_hz,
-                 sample_from=transient_s, section_from=transient_s, section_capacity=options.section_capacity,
+                 sample_from=t0_s + transient_s, section_from=t0_s + transient_s,
+                 section_capacity=options.section_capacity,
                  chunk=max(0.05, t_end / 50), on_chunk=on_chunk)
     events = list(model.events)
     if stalled:

@@ -16,9 +16,11 @@ from sim.presets import PRESETS
 
 
 def add_commands(sub) -> None:
-    """Register ``monitor`` and ``replay`` on ``sub`` (an argparse subparsers action)."""
+    """Register ``monitor``, ``replay``, ``sensor`` and ``record`` on ``sub`` (an argparse subparsers action)."""
     _add_monitor(sub)
     _add_replay(sub)
+    _add_sensor(sub)
+    _add_record(sub)
 
 
 def _settings():
@@ -40,6 +42,11 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--hop", type=float, metavar="S", help="window hop in s (0.5; EPG_CAN_HOP_S)")
     p.add_argument("--json", action="store_true", help="print JSON (one object per window live; the summary in "
                                                        "replay)")
+    p.add_argument("--truth", type=Path, metavar="TIMELINE",
+                   help="score the windows per stretch against the ground-truth timeline epg sensor --truth wrote "
+                        "(read at the end)")
+    p.add_argument("--evaluation", type=Path, default=None, metavar="JSON",
+                   help="epg evaluate's evaluation.json to compare with (docs/classifier/evaluation/)")
 
 
 def _add_monitor(sub) -> None:
@@ -126,6 +133,7 @@ def _replay(args: argparse.Namespace) -> int:
     skip = settings.skip_s if args.skip is None else args.skip
     if not skip > 0:
         raise ParameterError(f"--skip must be positive, got {skip}")
+    _read_truth(args)
     ingestion, _ = _ingestion(args, settings)
     speed = 1.0 if args.realtime else args.speed
     try:
@@ -147,7 +155,31 @@ def _replay(args: argparse.Namespace) -> int:
         print(f"asset {t['asset']}: {t['from_s']:.2f}-{t['to_s']:.2f} s {t['label']} ({t['windows']} windows)")
     if "read_error" in s:
         print(f"the log ends unreadable: {s['read_error']}")
+    _print_score(args, s["results"], ingestion.window_s)
     return 0
+
+
+def _read_truth(args: argparse.Namespace):
+    """The ``--truth`` timeline, checked before any frame is read (a bad file is exit 2 at once)."""
+    if args.truth is None:
+        return None
+    from monitor.ingest.scoring import read_timeline
+
+    return read_timeline(args.truth)
+
+
+def _print_score(args: argparse.Namespace, results: list[dict], window_s: float) -> None:
+    """With ``--truth``: the windows scored per stretch (the timeline read again: a live sensor writes its last
+    labels when it ends)."""
+    if args.truth is None:
+        return
+    from monitor.ingest.scoring import lines, read_timeline, score
+
+    s = score(results, read_timeline(args.truth), window_s, args.evaluation)
+    if args.json:
+        print(json.dumps({"score": s}, default=float))
+    else:
+        print("\n".join(lines(s)))
 
 
 def _monitor(args: argparse.Namespace) -> int:
@@ -156,7 +188,11 @@ def _monitor(args: argparse.Namespace) -> int:
     from monitor.ingest.live import Monitor, bus_factory
     from monitor.ingest.stats import serve_metrics
 
+    results: list[dict] = []
+
     def emit(result: dict) -> None:
+        if args.truth is not None:
+            results.append(result)
         print(json.dumps(result, default=float) if args.json else line(result), flush=True)
 
     settings = _settings()
@@ -164,6 +200,8 @@ def _monitor(args: argparse.Namespace) -> int:
         if args.stats < 0:
             raise ParameterError(f"--stats must be 0 or more seconds, got {args.stats}")
         settings = settings.model_copy(update={"stats_every_s": args.stats})
+    if args.truth is not None and not args.truth.parent.is_dir():
+        raise ParameterError(f"--truth {args.truth}: no such folder")
     ingestion, model_hash = _ingestion(args, settings)
     if hasattr(ingestion.classify, "warm_up"):
         ingestion.classify.warm_up(ingestion.asset)
@@ -185,8 +223,173 @@ def _monitor(args: argparse.Namespace) -> int:
     finally:
         interrupted.restore()
         print(f"stats: {ingestion.stats.line()}", file=sys.stderr, flush=True)
+    try:
+        _print_score(args, results, ingestion.window_s)
+    except ParameterError as exc:  # the windows are published; a timeline that never came is said, not an exit 2
+        print(f"epg monitor: no score: {exc}", file=sys.stderr)
     if interrupted.signalled:
         raise KeyboardInterrupt  # the face's exit 130, after the clean stop
+    return 0
+
+
+def _add_sensor(sub) -> None:
+    from sim.cli.options import add_op_flags
+
+    p = sub.add_parser("sensor", help="a virtual ammeter/voltmeter: a simulated machine streamed onto a CAN bus",
+                       description="Simulates an operating point or a scenario (--scenario: a shipped name, "
+                                   "or a .json/.yaml file; docs/scenarios.md), measures it with the sensor model "
+                                   "(anti-alias filter, noise at --snr-db, 16-bit ADC at ±100 A / ±1000 V) and "
+                                   "sends the meter frames and waveform blocks of monitor/ingest/epg.dbc in real "
+                                   "time (or --speed X), the simulation running ahead in a worker process. "
+                                   "--truth writes the ground-truth timeline (each stretch's label from the "
+                                   "simulator's labeller) that epg monitor/replay --truth score against.")
+    p.add_argument("--bus", metavar="IFACE:CHANNEL", help="python-can interface and channel, e.g. socketcan:vcan0 "
+                                                          "(default: python-can's configuration)")
+    fd = p.add_mutually_exclusive_group()
+    fd.add_argument("--fd", dest="fd", action="store_true", default=True, help="CAN FD blocks, 31 samples (default)")
+    fd.add_argument("--classic", dest="fd", action="store_false", help="classic CAN blocks, 3 samples")
+    p.add_argument("--channels", choices=("phase-a", "currents", "all"), default="all",
+                   help="phase a alone, three currents, or currents and line voltages (all)")
+    p.add_argument("--node", type=int, default=1, help="the asset's node id, 0-15 (1)")
+    p.add_argument("--scenario", metavar="NAME|FILE",
+                   help="a scenario instead of the operating-point flags (shipped: ramp-current, wear-drift, hot-gear)")
+    add_op_flags(p)
+    p.add_argument("--speed", type=float, default=1.0, metavar="X", help="X times real time (1)")
+    p.add_argument("--duration", type=float, metavar="S",
+                   help="stop after S s of stream (default: the scenario's length; an operating point: 3600 s)")
+    p.add_argument("--snr-db", type=float, default=70.0, metavar="DB",
+                   help="the sensor's SNR, fundamental over broadband noise (70)")
+    p.add_argument("--truth", type=Path, metavar="TIMELINE.json", help="write the ground-truth timeline here")
+    p.add_argument("--no-labels", action="store_true",
+                   help="do not label the stretches (no labeller process; the timeline has no truths)")
+    p.add_argument("--quiet", action="store_true", help="no line per stretch label")
+    p.set_defaults(func=_sensor)
+
+
+def _sensor_scenario(args: argparse.Namespace):
+    """The scenario: ``--scenario`` (``--seed`` overriding its seed), or the operating-point flags as one stretch
+    of ``--duration`` (an hour by default: stop it with Ctrl-C)."""
+    from dataclasses import replace
+
+    from sim.cli.options import op_from_args
+    from sim.params import OperatingPoint
+    from sim.presets import DEFAULT_PRESET
+    from sim.scenario import MAX_STRETCH_S, Scenario, Stretch, load_scenario
+
+    op = op_from_args(args, {})
+    if args.scenario:
+        if op != OperatingPoint() or args.preset:
+            raise ParameterError("--scenario and the operating-point flags exclude each other (the scenario's "
+                                 "file holds its points and preset)")
+        scenario = load_scenario(args.scenario)
+        return scenario if args.seed is None else replace(scenario, seed=args.seed)
+    duration = MAX_STRETCH_S if args.duration is None else min(args.duration, MAX_STRETCH_S)
+    return Scenario("operating point", (Stretch(duration),), args.preset or DEFAULT_PRESET, args.seed or 0, op)
+
+
+def _sensor(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    import can
+
+    from monitor.ingest.codec import CHANNEL_SETS
+    from monitor.ingest.live import bus_factory
+    from monitor.ingest.sensor import DEFAULT_SENSOR, ScenarioSender, write_timeline
+
+    scenario = _sensor_scenario(args)
+    if args.duration is not None and not args.duration > 0:
+        raise ParameterError(f"--duration must be positive, got {args.duration}")
+    if args.truth is not None and not args.truth.parent.is_dir():
+        raise ParameterError(f"--truth {args.truth}: no such folder")
+    sensor = replace(DEFAULT_SENSOR, current_snr_db=args.snr_db, voltage_snr_db=args.snr_db)
+    channels = {"phase-a": 0b000001, "currents": 0b000111, "all": 0b111111}[args.channels]
+    try:
+        bus = bus_factory(args.bus)()
+    except (can.CanError, OSError, ValueError, ImportError) as exc:
+        raise ParameterError(f"--bus {args.bus or '(python-can configuration)'}: cannot open ({exc})") from None
+
+    def on_truth(t: dict) -> None:
+        if not args.quiet:
+            held = t.get("holds_from_s")
+            what = t.get("error") or (f"{t['regime']}{' ' + str(t['period']) if t.get('period') else ''}, holds "
+                                      f"from {'never' if held is None else f'{held:.2f} s'}")
+            print(f"stretch {t['index'] + 1}: {what}", flush=True)
+        if args.truth is not None:
+            write_timeline(sender.timeline(), args.truth)
+
+    sender = ScenarioSender(bus, scenario, sensor=sensor, node=args.node, fd=args.fd, channels=channels,
+                            speed=args.speed, until_s=args.duration, truth=not args.no_labels,
+                            seed=scenario.seed, on_truth=on_truth)
+    print(f"epg sensor: {scenario.name!r} ({len(scenario.stretches)} stretches, "
+          f"{sender.timeline()['duration_s']:g} s) as node {args.node} on {args.bus or 'the configured bus'}, "
+          f"{'CAN FD' if args.fd else 'classic CAN'}, {CHANNEL_SETS[channels]}, {args.speed:g} x real time",
+          flush=True)
+    interrupted = _stop_on_signals(sender.stop_event)
+    try:
+        stats = sender.run()
+    finally:
+        interrupted.restore()
+        bus.shutdown()
+        if args.truth is not None and sender.wall_start_s is not None:
+            write_timeline(sender.timeline(), args.truth)
+    busy = stats["sending_s"]
+    rate = stats["frames"] / busy if busy else 0.0
+    pace = stats["stream_s"] / busy if busy else 0.0
+    slips = sum(s["wall_s"] for s in sender.slips)
+    print(f"sent {stats['frames']} frames ({stats['send_failures']} failed): {stats['stream_s']:.2f} s of stream in "
+          f"{busy:.2f} s from the clock's start ({rate:.0f} frames/s, {pace:.2f} x real time; {stats['wall_s']:.1f} s "
+          f"in all); clock slips {len(sender.slips)} ({slips:.2f} s), latest frame {stats['max_late_s'] * 1e3:.1f} ms "
+          "late", flush=True)
+    if sender.error:
+        from sim.params import SolverFailure
+
+        raise SolverFailure(f"the stream ended early: {sender.error}")
+    if interrupted.signalled:
+        raise KeyboardInterrupt
+    return 0
+
+
+def _add_record(sub) -> None:
+    p = sub.add_parser("record", help="record what a CAN bus carries to a log file",
+                       description="Writes every frame heard with python-can's Logger (the format from the suffix: "
+                                   ".blf .asc .log .trc .csv, .mf4 with the mf4 extra) until --duration or "
+                                   "SIGTERM/Ctrl-C, then prints the counts.")
+    p.add_argument("--bus", metavar="IFACE:CHANNEL", help="python-can interface and channel, e.g. socketcan:vcan0")
+    p.add_argument("--out", type=Path, required=True, metavar="LOG", help="the log file")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S s (default: until stopped)")
+    p.add_argument("--idle", type=float, metavar="S",
+                   help="stop once the bus has been silent for S s after the first frame")
+    p.set_defaults(func=_record)
+
+
+def _record(args: argparse.Namespace) -> int:
+    import can
+
+    from monitor.ingest.live import bus_factory
+    from monitor.ingest.record import record
+
+    for name in ("duration", "idle"):
+        value = getattr(args, name)
+        if value is not None and not value > 0:
+            raise ParameterError(f"--{name} must be positive, got {value}")
+    if not args.out.parent.is_dir():
+        raise ParameterError(f"--out {args.out}: no such folder")
+    try:
+        bus = bus_factory(args.bus)()
+    except (can.CanError, OSError, ValueError, ImportError) as exc:
+        raise ParameterError(f"--bus {args.bus or '(python-can configuration)'}: cannot open ({exc})") from None
+    stop = threading.Event()
+    interrupted = _stop_on_signals(stop)
+    try:
+        counts = record(bus, args.out, stop, duration_s=args.duration, idle_s=args.idle)
+    except ValueError as exc:
+        raise ParameterError(f"--out {args.out}: {exc}") from None
+    finally:
+        interrupted.restore()
+        bus.shutdown()
+    print(f"{args.out}: " + ", ".join(f"{k} {v}" for k, v in counts.items()), flush=True)
+    if interrupted.signalled:
+        raise KeyboardInterrupt
     return 0
 
 

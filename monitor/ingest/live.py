@@ -35,6 +35,23 @@ def bus_factory(spec: str | None, **kwargs) -> Callable[[], can.BusABC]:
     return lambda: can.Bus(fd=True, **config)
 
 
+def send_retrying(bus: can.BusABC, msg: can.Message, timeout_s: float) -> can.CanError | None:
+    """Send ``msg``, retried while the interface's queue is full (ENOBUFS, as SocketCAN says it) within
+    ``timeout_s``; the error that stopped it, or None when sent."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            bus.send(msg, timeout=timeout_s)
+            return None
+        except can.CanOperationError as exc:
+            if exc.error_code == errno.ENOBUFS and time.monotonic() < deadline:
+                time.sleep(0.001)
+                continue
+            return exc
+        except can.CanError as exc:
+            return exc
+
+
 class Monitor:
     """``open_bus()`` → frames → ``ingestion`` → results: to ``emit`` (a log line, JSON …) and, with
     ``model_hash`` not None, as verdict frames on the bus."""
@@ -89,24 +106,14 @@ class Monitor:
                                      verdict_values(result, result["window"], self.model_hash)))
 
     def send(self, msg: can.Message) -> bool:
-        """Send ``msg``, retried while the interface's queue is full (ENOBUFS) within ``send_timeout_s``."""
-        deadline = time.monotonic() + self.settings.send_timeout_s
-        while True:
-            try:
-                self.bus.send(msg, timeout=self.settings.send_timeout_s)
-                self.stats.count("verdicts_sent")
-                return True
-            except can.CanOperationError as exc:
-                if exc.error_code == errno.ENOBUFS and time.monotonic() < deadline:
-                    time.sleep(0.001)
-                    continue
-                self.stats.count("send_failures")
-                log.warning("verdict not sent: %s", exc)
-                return False
-            except can.CanError as exc:
-                self.stats.count("send_failures")
-                log.warning("verdict not sent: %s", exc)
-                return False
+        """Send a verdict frame (:func:`send_retrying`), counted."""
+        error = send_retrying(self.bus, msg, self.settings.send_timeout_s)
+        if error is None:
+            self.stats.count("verdicts_sent")
+            return True
+        self.stats.count("send_failures")
+        log.warning("verdict not sent: %s", error)
+        return False
 
     def _connect(self) -> None:
         """Open the bus, retrying with doubling back-off (up to reopen_max_s) until it opens or the stop."""

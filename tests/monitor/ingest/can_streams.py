@@ -3,6 +3,10 @@ carry them exactly), framed as a meter node sends them, and an ingestion that ke
 
 from __future__ import annotations
 
+import shutil
+import subprocess
+from functools import lru_cache
+
 import numpy as np
 
 from monitor.ingest.framing import StreamFramer
@@ -53,3 +57,13 @@ def window_samples(result: dict, window) -> np.ndarray:
     if window.voltage_v is not None:
         out[:, 3:] = window.voltage_v
     return out
+
+
+@lru_cache(maxsize=1)
+def netns_problem() -> str | None:
+    """Why a private network namespace (``unshare --net``, with ``ip``) cannot be had here, or None."""
+    if shutil.which("unshare") is None or shutil.which("ip") is None:
+        return "unshare or ip missing"
+    if subprocess.run(["unshare", "--net", "true"], capture_output=True).returncode:
+        return "unshare --net is not permitted here"
+    return None

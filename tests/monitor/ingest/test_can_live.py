@@ -19,7 +19,7 @@ import can
 import numpy as np
 import pytest
 from can.interfaces.virtual import VirtualBus
-from can_streams import Kept, frames, ingestion, signals
+from can_streams import Kept, frames, ingestion, netns_problem, signals
 
 from monitor.ingest.codec import NODE_MASK, REGIMES, VERDICT_MESSAGE, VERDICT_STATUS, database
 from monitor.ingest.live import Monitor, bus_factory
@@ -128,17 +128,9 @@ def test_unknown_id_flood_in_real_time_drops_nothing():
         np.testing.assert_array_equal(w.phases, data[start:start + 10000, :3])
 
 
-def _netns_ok() -> str | None:
-    if shutil.which("unshare") is None or shutil.which("ip") is None:
-        return "unshare or ip missing"
-    if subprocess.run(["unshare", "--net", "true"], capture_output=True).returncode:
-        return "unshare --net is not permitted here"
-    return None
-
-
 @pytest.mark.slow
 @pytest.mark.system
-@pytest.mark.skipif(_netns_ok() is not None, reason=str(_netns_ok()))
+@pytest.mark.skipif(netns_problem() is not None, reason=str(netns_problem()))
 def test_udp_multicast_between_processes_in_a_private_netns():
     """``epg monitor`` in one process, a meter node replaying fd6.blf in another, over udp_multicast on the
     namespace's loopback; SIGTERM stops the monitor cleanly (exit 130, its last windows published). The node

@@ -1,0 +1,148 @@
+"""Windows scored against a sensor's ground-truth timeline (``epg sensor --truth``): per stretch, the windows that
+lie wholly where the stretch's label holds (from the labeller's ``holds_from_s`` to the stretch's end) are the
+steady ones — covered (classified, not ``unknown``) and agreeing — and the rest, inside a transient or across a
+stretch boundary, are scored apart; beside them, ``epg evaluate``'s accuracy on covered windows at the sensor's
+SNR and its bound (that accuracy minus two fold standard deviations, from its per-fold confusion matrices)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from sim.params import ParameterError
+
+#: The evaluation the shipped model's figures come from (a checkout's docs; absent from a wheel).
+DEFAULT_EVALUATION = Path(__file__).resolve().parents[2] / "docs" / "classifier" / "evaluation" / "evaluation.json"
+#: Truth regimes a window can be scored against (the labeller's "uncertain" cannot).
+SCORED = ("periodic", "quasi_periodic", "chaotic")
+
+
+def read_timeline(path: Path) -> dict:
+    path = Path(path)
+    try:
+        timeline = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ParameterError(f"--truth {path}: cannot read the timeline ({exc})") from None
+    for key in ("wall_start_s", "speed", "stretches", "node"):
+        if key not in timeline:
+            raise ParameterError(f"--truth {path}: not a sensor timeline (no {key!r})")
+    if timeline["wall_start_s"] is None:
+        raise ParameterError(f"--truth {path}: the sensor never started its clock")
+    return timeline
+
+
+def scenario_time(t_s: float, timeline: dict) -> float:
+    """Scenario time of an epoch time on the sensor's clock (its start, speed and slips)."""
+    shift = 0.0
+    speed, t0 = timeline["speed"], timeline["wall_start_s"]
+    for slip in timeline.get("slips", []):
+        at = t0 + slip["at_s"] / speed + shift
+        if t_s < at:
+            break
+        shift += min(slip["wall_s"], t_s - at)
+    return (t_s - t0 - shift) * speed
+
+
+def evaluation_figure(path: Path | None, snr_db: float | None) -> dict | None:
+    """``epg evaluate``'s classifier accuracy on covered windows at ``snr_db`` (None: clean), its fold standard
+    deviation and the bound; None when the file or that SNR is missing."""
+    path = DEFAULT_EVALUATION if path is None else Path(path)
+    try:
+        ev = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    key = "clean" if snr_db is None else f"{snr_db:g} dB"
+    c = ev.get("snr", {}).get(key, {}).get("classifier")
+    if not c:
+        return None
+    per_fold = []
+    for cm in c["confusion_per_fold"]:
+        m = np.asarray(cm, dtype=float)[:, :-1]  # the last column is "unknown": not covered
+        per_fold.append(np.trace(m) / m.sum() if m.sum() else np.nan)
+    std = float(np.nanstd(per_fold))
+    return {"evaluation": str(path), "snr": key, "accuracy_covered": c["accuracy_covered"],
+            "accuracy_fold_std": std, "bound": c["accuracy_covered"] - 2 * std, "coverage": c["coverage"]}
+
+
+def score(results: list[dict], timeline: dict, window_s: float, evaluation: Path | None = None) -> dict:
+    """Per stretch and in total: windows, steady (inside the held label), covered and agreeing among them, and the
+    transient windows apart; ``evaluation`` (``epg evaluate``'s JSON) for the figure to compare with."""
+    stretches = timeline["stretches"]
+    rows = {t["index"]: {"stretch": t["index"] + 1, "name": t.get("name", ""), "truth": t.get("regime", "error"),
+                         "period": t.get("period"), "holds_from_s": t.get("holds_from_s"), "windows": 0,
+                         "steady": 0, "covered": 0, "agree": 0, "transient": 0, "transient_covered": 0,
+                         "transient_agree": 0, "refused": 0, "predicted": {}} for t in stretches}
+    outside = 0
+    for r in results:
+        if r["asset"] != timeline["node"]:
+            continue
+        a = scenario_time(r["t_start_s"], timeline)
+        b = a + window_s
+        mid = 0.5 * (a + b)
+        truth = next((t for t in stretches if "start_s" in t and t["start_s"] <= mid < t["end_s"]), None)
+        if truth is None:
+            outside += 1
+            continue
+        row = rows[truth["index"]]
+        row["windows"] += 1
+        p = r.get("prediction")
+        label = p["label"] if p else "refused"
+        row["predicted"][label] = row["predicted"].get(label, 0) + 1
+        if p is None:
+            row["refused"] += 1
+            continue
+        held = truth.get("holds_from_s")
+        steady = held is not None and a >= held - 1e-6 and b <= truth["end_s"] + 1e-6
+        prefix = "" if steady else "transient_"
+        if not steady:
+            row["transient"] += 1
+        else:
+            row["steady"] += 1
+        if label != "unknown" and truth.get("regime") in SCORED:
+            row[prefix + "covered"] += 1
+            row[prefix + "agree"] += int(label == truth["regime"])
+    out = list(rows.values())
+    for row in out:
+        row["agreement"] = row["agree"] / row["covered"] if row["covered"] else None
+        row["transient_agreement"] = (row["transient_agree"] / row["transient_covered"]
+                                      if row["transient_covered"] else None)
+    total = {k: sum(r[k] for r in out) for k in ("windows", "steady", "covered", "agree", "transient",
+                                                  "transient_covered", "transient_agree", "refused")}
+    total["agreement"] = total["agree"] / total["covered"] if total["covered"] else None
+    total["transient_agreement"] = (total["transient_agree"] / total["transient_covered"]
+                                    if total["transient_covered"] else None)
+    snr = timeline.get("sensor", {}).get("current_snr_db")
+    figure = evaluation_figure(evaluation, snr)
+    if figure is not None and total["agreement"] is not None:
+        figure["holds"] = total["agreement"] >= figure["bound"]
+    return {"stretches": out, "total": total, "outside": outside, "snr_db": snr, "evaluate": figure}
+
+
+def lines(s: dict) -> list[str]:
+    """The score as a table for the terminal."""
+    def pct(x: float | None) -> str:
+        return "-" if x is None else f"{x:.3f}"
+
+    out = ["stretch | truth (holds from s) | windows | steady covered/agree | agreement | transient covered/agree "
+           "| transient agreement | refused | predicted"]
+    for r in s["stretches"]:
+        truth = r["truth"] + (f" {r['period']}" if r.get("period") else "")
+        held = "never" if r["holds_from_s"] is None else f"{r['holds_from_s']:.2f}"
+        predicted = ", ".join(f"{k} {v}" for k, v in sorted(r["predicted"].items()))
+        out.append(f"{r['stretch']} {r['name']} | {truth} ({held}) | {r['windows']} | {r['covered']}/{r['agree']} | "
+                   f"{pct(r['agreement'])} | {r['transient_covered']}/{r['transient_agree']} | "
+                   f"{pct(r['transient_agreement'])} | {r['refused']} | {predicted}")
+    t = s["total"]
+    out.append(f"total | | {t['windows']} | {t['covered']}/{t['agree']} | {pct(t['agreement'])} | "
+               f"{t['transient_covered']}/{t['transient_agree']} | {pct(t['transient_agreement'])} | {t['refused']} |")
+    e = s["evaluate"]
+    snr = "clean" if s["snr_db"] is None else f"{s['snr_db']:g} dB"
+    if e is None:
+        out.append(f"epg evaluate: no figure at {snr} (no evaluation.json, or not at that SNR)")
+    else:
+        verdict = "" if "holds" not in e else (" — holds" if e["holds"] else " — does NOT hold")
+        out.append(f"epg evaluate at {e['snr']}: accuracy on covered windows {e['accuracy_covered']:.3f} "
+                   f"(fold std {e['accuracy_fold_std']:.3f}; bound {e['bound']:.3f}){verdict}")
+    return out

@@ -1,0 +1,273 @@
+"""The virtual ammeter/voltmeter (``epg sensor``): a running scenario measured by the sensor model and sent as a meter
+node sends it — waveform blocks and meter frames of ``epg.dbc`` (:class:`monitor.ingest.framing.StreamFramer`:
+rolling counters, FirstSample on the asset's sample clock) — in real time or ``speed`` × faster.
+
+Two worker processes keep the solver off the sending thread: one integrates the scenario and runs the sensor
+chain (:class:`sim.sensor.SensorStream`: anti-alias filter across chunks, noise, ADC) into a bounded queue of
+:data:`LEAD_CHUNKS` chunks of :data:`CHUNK_S` — up to 8 s of stream ahead of the sender — and one labels each
+stretch from its start state (:func:`sim.scenario.label_stretch`), in parallel, for the ground-truth timeline.
+The sender starts its clock once :data:`START_CHUNKS` chunks wait (or the stream is complete), stamps each frame
+with its send time (epoch s) and, if the solver ever falls behind, lets the clock slip and records by how much
+(``slips`` in the timeline), so that the stream stays continuous and every window maps to scenario time.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing as mp
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+
+import can
+import numpy as np
+
+from monitor.ingest.codec import CHANNEL_SETS
+from monitor.ingest.framing import StreamFramer
+from monitor.ingest.live import send_retrying
+from sim.params import ParameterError, SolverFailure
+from sim.scenario import Scenario
+from sim.sensor import SensorModel
+
+log = logging.getLogger(__name__)
+
+#: The simulation's rate; the sensor decimates it to its own (10 kHz) through the anti-alias filter.
+SIM_RATE_HZ = 20000.0
+CHUNK_S = 0.5
+#: Chunks the producer may run ahead of the sender (the lead: LEAD_CHUNKS × CHUNK_S of stream).
+LEAD_CHUNKS = 16
+#: Chunks waiting before the sender starts its clock (2 s of stream).
+START_CHUNKS = 4
+#: A chunk whose first frame is this late when it arrives has waited on the solver: the clock slips.
+SLIP_S = 0.1
+#: Frames due within this much of each other are sent together (s).
+SEND_GRANULE_S = 0.002
+DEFAULT_SENSOR = SensorModel(current_snr_db=70.0, voltage_snr_db=70.0, adc_bits=16)
+
+
+def _put(q, item, stop) -> bool:
+    while not stop.is_set():
+        try:
+            q.put(item, timeout=0.2)
+            return True
+        except queue.Full:
+            continue
+    return False
+
+
+def _produce(scenario: Scenario, sensor: SensorModel, until_s: float | None, seed: int, chunks, starts, stop) -> None:
+    """Worker process: the scenario's chunks through the sensor chain into ``chunks``; each stretch's start
+    state into ``starts`` (for the labeller; None there at the end)."""
+    from sim.scenario import run_chunks
+    from sim.sensor import SensorStream
+
+    try:
+        stream = SensorStream(sensor, SIM_RATE_HZ, np.random.default_rng(seed))
+        for c in run_chunks(scenario, chunk_s=CHUNK_S, sample_rate_hz=SIM_RATE_HZ,
+                            pre_roll_s=stream.edge_in / SIM_RATE_HZ, until_s=until_s):
+            if c.first_of_stretch and starts is not None:
+                starts.put((c.stretch, c.y0))
+            i, v = stream.push(c.current_a, c.voltage_v)
+            if i.shape[0] and not _put(chunks, ("chunk", c.stretch, i, v), stop):
+                return
+        _put(chunks, ("end",), stop)
+    except (ParameterError, SolverFailure, FloatingPointError) as exc:
+        _put(chunks, ("error", f"{type(exc).__name__}: {exc}"), stop)
+    finally:
+        if starts is not None:
+            starts.put(None)
+
+
+def _label(scenario: Scenario, starts, truths) -> None:
+    """Worker process: each stretch's ground truth from its start state."""
+    from sim.scenario import label_stretch
+
+    while (item := starts.get()) is not None:
+        k, y0 = item
+        try:
+            truths.put(label_stretch(scenario, k, y0).to_dict())
+        except (FloatingPointError, ParameterError) as exc:  # the labeller's "no label": the stretch goes unscored
+            truths.put({"index": k, "error": f"{type(exc).__name__}: {exc}"})
+
+
+class ScenarioSender:
+    """Stream ``scenario`` onto ``bus`` as asset ``node``: :meth:`run` (blocking) or :meth:`start` (a thread);
+    :meth:`stop` ends it cleanly (workers stopped, the bus left to its owner). ``channels``: a
+    :data:`monitor.ingest.codec.CHANNEL_SETS` mask; ``until_s`` cuts the scenario short; ``truth`` False skips
+    the labels; ``on_truth(dict)`` is called with each stretch's truth as it comes."""
+
+    def __init__(self, bus: can.BusABC, scenario: Scenario, *, sensor: SensorModel = DEFAULT_SENSOR, node: int = 1,
+                 fd: bool = True, channels: int = 0b111111, speed: float = 1.0, until_s: float | None = None,
+                 truth: bool = True, seed: int = 0, send_timeout_s: float = 0.05,
+                 on_truth: Callable[[dict], None] | None = None) -> None:
+        if not speed > 0:
+            raise ParameterError(f"the speed must be positive, got {speed}")
+        if until_s is not None and not until_s > 0:
+            raise ParameterError(f"the duration must be positive, got {until_s} s")
+        if channels not in CHANNEL_SETS:
+            raise ParameterError(f"channel set {channels:#08b} is none of {sorted(CHANNEL_SETS)}")
+        if not 0 <= node <= 15:
+            raise ParameterError(f"node id {node} is outside 0-15")
+        self.bus, self.scenario, self.sensor, self.node, self.fd = bus, scenario, sensor, node, fd
+        self.channels, self.speed, self.until_s, self.truth, self.seed = channels, speed, until_s, truth, seed
+        self.send_timeout_s, self.on_truth = send_timeout_s, on_truth
+        self.stop_event = threading.Event()
+        self.truths: list[dict] = []
+        self.slips: list[dict] = []
+        self.stats = {"frames": 0, "send_failures": 0, "chunks": 0, "max_late_s": 0.0, "wall_s": 0.0,
+                      "stream_s": 0.0, "sending_s": 0.0}
+        self.wall_start_s: float | None = None
+        self.error: str | None = None
+        self._thread: threading.Thread | None = None
+        self._mono0 = 0.0
+
+    # -- the API ---------------------------------------------------------------------------------------------
+    def start(self) -> ScenarioSender:
+        self._thread = threading.Thread(target=self.run, name="epg-sensor", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self.stop_event.set()
+
+    def join(self, timeout: float | None = None) -> bool:
+        """Wait for a :meth:`start`-ed sender; True when it has finished."""
+        if self._thread is not None:
+            self._thread.join(timeout)
+            return not self._thread.is_alive()
+        return True
+
+    def timeline(self) -> dict:
+        """The ground-truth timeline of what was sent (JSON-friendly): the scenario, the sensor, the stream's
+        clock (``wall_start_s``: the epoch time of scenario t = 0; ``slips``) and each stretch's truth."""
+        return {"scenario": self.scenario.to_dict(), "sensor": asdict(self.sensor), "node": self.node, "fd": self.fd,
+                "channels": CHANNEL_SETS[self.channels], "fs_hz": self.sensor.fs_hz, "speed": self.speed,
+                "duration_s": self.scenario.duration_s if self.until_s is None
+                else min(self.until_s, self.scenario.duration_s),
+                "wall_start_s": self.wall_start_s, "slips": list(self.slips),
+                "stretches": sorted(self.truths, key=lambda t: t["index"]), "stats": dict(self.stats),
+                **({"error": self.error} if self.error else {})}
+
+    # -- the loop ----------------------------------------------------------------------------------------------
+    def run(self) -> dict:
+        """Until the scenario is sent (its labels waited for) or :meth:`stop`; returns :attr:`stats`: frames sent
+        and failed, chunks, ``stream_s`` of stream in ``sending_s`` from the clock's start (the achieved pace),
+        ``wall_s`` in all (the workers' start-up and the last labels too), the latest frame's lateness. A solver
+        failure ends the stream early, said in :attr:`error`."""
+        ctx = mp.get_context("spawn")  # never fork a process that holds a bus and threads
+        chunks, truths, stop = ctx.Queue(maxsize=LEAD_CHUNKS), ctx.Queue(), ctx.Event()
+        starts = ctx.Queue() if self.truth else None
+        workers = [ctx.Process(target=_produce, args=(self.scenario, self.sensor, self.until_s, self.seed, chunks,
+                                                      starts, stop), daemon=True, name="epg-sensor-stream")]
+        if self.truth:
+            workers.append(ctx.Process(target=_label, args=(self.scenario, starts, truths), daemon=True,
+                                       name="epg-sensor-labels"))
+        for w in workers:
+            w.start()
+        t_run = time.monotonic()
+        try:
+            if self._stream(chunks, truths, workers[0]):  # sent to the end: the last labels are waited for
+                while self.truth and workers[-1].is_alive() and not self.stop_event.is_set():
+                    self._collect(truths, timeout_s=0.2)
+            self._collect(truths, timeout_s=0)
+        finally:
+            stop.set()
+            for w in workers:
+                w.join(2.0)
+                if w.is_alive():
+                    w.terminate()
+                    w.join(2.0)
+            self.stats["wall_s"] = time.monotonic() - t_run
+        return self.stats
+
+    def _collect(self, truths, timeout_s: float) -> None:
+        try:
+            while True:
+                t = truths.get(timeout=timeout_s) if timeout_s else truths.get_nowait()
+                self.truths.append(t)
+                if self.on_truth is not None:
+                    self.on_truth(t)
+                timeout_s = 0
+        except queue.Empty:
+            return
+
+    def _stream(self, chunks, truths, producer) -> bool:
+        """Send the chunks as they come; True when the stream ended as it should (not stopped, no error)."""
+        framer = StreamFramer(self.node, self.sensor.fs_hz, self.channels, self.fd, 0.0)
+        while (chunks.qsize() < START_CHUNKS and producer.is_alive() and not self.stop_event.is_set()):
+            self._collect(truths, timeout_s=0.05)
+        self._mono0, self.wall_start_s, shift = time.monotonic(), time.time(), 0.0
+        while not self.stop_event.is_set():
+            self._collect(truths, timeout_s=0)
+            try:
+                item = chunks.get(timeout=0.05)
+            except queue.Empty:
+                if not producer.is_alive() and chunks.empty():
+                    self.error = f"the stream's worker ended unexpectedly (exit code {producer.exitcode})"
+                    return False
+                continue
+            if item[0] == "end":
+                return True
+            if item[0] == "error":
+                self.error = item[1]
+                log.error("sensor stream ended early: %s", item[1])
+                return False
+            _, _, current, voltage = item
+            cur = current[:, 0] if self.channels == 0b000001 else current
+            frames = framer.frames(cur, voltage if self.channels >> 3 else None)
+            self.stats["chunks"] += 1
+            self.stats["stream_s"] += current.shape[0] / self.sensor.fs_hz
+            if frames:
+                late = time.monotonic() - (self._mono0 + shift + frames[0].timestamp / self.speed)
+                if late > SLIP_S:  # waited on the solver: the clock slips, and the timeline says so
+                    self.slips.append({"at_s": frames[0].timestamp, "wall_s": late})
+                    shift += late
+            sent = self._send(frames, shift)
+            self.stats["sending_s"] = time.monotonic() - self._mono0
+            if not sent:
+                return False
+        return False
+
+    def _send(self, frames: list[can.Message], shift: float) -> bool:
+        """Each frame at its due time (scenario time ÷ speed after the clock's start and its slips, ``shift``),
+        stamped with that time (epoch s)."""
+        mono0, epoch0 = self._mono0 + shift, self.wall_start_s + shift
+        k, n = 0, len(frames)
+        while k < n:
+            if self.stop_event.is_set():
+                return False
+            due = frames[k].timestamp / self.speed
+            wait = mono0 + due - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            else:
+                self.stats["max_late_s"] = max(self.stats["max_late_s"], -wait)
+            limit = due + SEND_GRANULE_S
+            while k < n and frames[k].timestamp / self.speed <= limit:
+                m = frames[k]
+                m.timestamp = epoch0 + m.timestamp / self.speed
+                if send_retrying(self.bus, m, self.send_timeout_s) is None:
+                    self.stats["frames"] += 1
+                else:
+                    self.stats["send_failures"] += 1
+                k += 1
+        return True
+
+
+def stream_scenario(bus: can.BusABC, scenario: Scenario, speed: float = 1.0, **kwargs) -> ScenarioSender:
+    """Start streaming ``scenario`` onto ``bus`` in a thread (the demo's in-process sensor); the sender's
+    :meth:`~ScenarioSender.join`, :meth:`~ScenarioSender.stop` and :meth:`~ScenarioSender.timeline` follow it."""
+    return ScenarioSender(bus, scenario, speed=speed, **kwargs).start()
+
+
+def write_timeline(timeline: dict, path: Path) -> Path:
+    """Write the timeline atomically (a monitor may be reading it)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(timeline, indent=1, default=float) + "\n", encoding="utf-8")
+    tmp.replace(path)
+    return path
