@@ -29,6 +29,9 @@ MAX_STRETCH_S = 3600.0
 #: The scenarios shipped with the package (package data): ``load_scenario("ramp-current")``.
 SHIPPED = Path(__file__).with_name("scenarios")
 SUFFIXES = (".json", ".yaml", ".yml")
+#: A running scenario is integrated in chunks of this much (s). The chunks' step sequences decide where a chaotic
+#: stretch ends up, and so the next stretch's start state: :func:`label_scenario` and ``epg sensor`` share it.
+CHUNK_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -224,7 +227,7 @@ class Chunk:
     first_of_stretch: bool
 
 
-def run_chunks(scenario: Scenario, *, chunk_s: float = 0.5, sample_rate_hz: float = 20000.0,
+def run_chunks(scenario: Scenario, *, chunk_s: float = CHUNK_S, sample_rate_hz: float = 20000.0,
                pre_roll_s: float = 0.0, until_s: float | None = None, options=None) -> Iterator[Chunk]:
     """The scenario's samples chunk by chunk, each stretch continued from the previous one's end state and clock.
 
@@ -311,7 +314,10 @@ def label_stretch(scenario: Scenario, k: int, y0: np.ndarray) -> StretchTruth:
                         run.settled_s, run.regime.block_verdict, run.extensions)
 
 
-def label_scenario(scenario: Scenario) -> list[StretchTruth]:
-    """Every stretch's truth, the stream simulated on the way for the start states (what a sensor does live)."""
-    return [label_stretch(scenario, c.stretch, c.y0) for c in run_chunks(scenario, chunk_s=60.0)
+def label_scenario(scenario: Scenario, *, pre_roll_s: float = 0.0,
+                   sample_rate_hz: float = 20000.0) -> list[StretchTruth]:
+    """Every stretch's truth, the stream simulated on the way for the start states; with ``epg sensor``'s rate and
+    pre-roll (``monitor.ingest.sensor.pre_roll_s()``) the same chunks as it sends, so the same start states."""
+    return [label_stretch(scenario, c.stretch, c.y0)
+            for c in run_chunks(scenario, pre_roll_s=pre_roll_s, sample_rate_hz=sample_rate_hz)
             if c.first_of_stretch]

@@ -296,9 +296,11 @@ def _sensor(args: argparse.Namespace) -> int:
     from monitor.ingest.live import bus_factory
     from monitor.ingest.sensor import DEFAULT_SENSOR, ScenarioSender, write_timeline
 
-    scenario = _sensor_scenario(args)
     if args.duration is not None and not args.duration > 0:
         raise ParameterError(f"--duration must be positive, got {args.duration}")
+    if not args.speed > 0:
+        raise ParameterError(f"--speed must be positive, got {args.speed}")
+    scenario = _sensor_scenario(args)
     if args.truth is not None and not args.truth.parent.is_dir():
         raise ParameterError(f"--truth {args.truth}: no such folder")
     sensor = replace(DEFAULT_SENSOR, current_snr_db=args.snr_db, voltage_snr_db=args.snr_db)

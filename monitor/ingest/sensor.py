@@ -30,14 +30,13 @@ from monitor.ingest.codec import CHANNEL_SETS
 from monitor.ingest.framing import StreamFramer
 from monitor.ingest.live import send_retrying
 from sim.params import ParameterError, SolverFailure
-from sim.scenario import Scenario
-from sim.sensor import SensorModel
+from sim.scenario import CHUNK_S, Scenario
+from sim.sensor import SensorModel, edge_samples
 
 log = logging.getLogger(__name__)
 
 #: The simulation's rate; the sensor decimates it to its own (10 kHz) through the anti-alias filter.
 SIM_RATE_HZ = 20000.0
-CHUNK_S = 0.5
 #: Chunks the producer may run ahead of the sender (the lead: LEAD_CHUNKS × CHUNK_S of stream).
 LEAD_CHUNKS = 16
 #: Chunks waiting before the sender starts its clock (2 s of stream).
@@ -47,6 +46,13 @@ SLIP_S = 0.1
 #: Frames due within this much of each other are sent together (s).
 SEND_GRANULE_S = 0.002
 DEFAULT_SENSOR = SensorModel(current_snr_db=70.0, voltage_snr_db=70.0, adc_bits=16)
+
+
+def pre_roll_s(sensor: SensorModel = DEFAULT_SENSOR) -> float:
+    """What is simulated before the scenario's t = 0 (at its first point): the anti-alias filter's support before
+    the stream's sample 0 (3.4 ms at 20 kHz to 10 kHz). ``sim.scenario.label_scenario(s, pre_roll_s=…)`` with it
+    runs the chunks the sensor sends."""
+    return edge_samples(SIM_RATE_HZ, sensor.fs_hz) * round(SIM_RATE_HZ / sensor.fs_hz) / SIM_RATE_HZ
 
 
 def _put(q, item, stop) -> bool:
@@ -67,8 +73,8 @@ def _produce(scenario: Scenario, sensor: SensorModel, until_s: float | None, see
 
     try:
         stream = SensorStream(sensor, SIM_RATE_HZ, np.random.default_rng(seed))
-        for c in run_chunks(scenario, chunk_s=CHUNK_S, sample_rate_hz=SIM_RATE_HZ,
-                            pre_roll_s=stream.edge_in / SIM_RATE_HZ, until_s=until_s):
+        for c in run_chunks(scenario, chunk_s=CHUNK_S, sample_rate_hz=SIM_RATE_HZ, pre_roll_s=pre_roll_s(sensor),
+                            until_s=until_s):
             if c.first_of_stretch and starts is not None:
                 starts.put((c.stretch, c.y0))
             i, v = stream.push(c.current_a, c.voltage_v)

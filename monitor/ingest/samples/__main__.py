@@ -1,20 +1,34 @@
-"""Write the sample logs: simulated runs at three operating points of distinct regimes (labelled by
+"""Write the sample logs.
+
+``fd6.blf`` and ``classic.blf``: simulated runs at three operating points of distinct regimes (labelled by
 ``sim.labels.label_run``), measured by the sensor model (60 dB SNR, a 16-bit ADC at ±100 A / ±1000 V, whose codes
 the waveform blocks carry unchanged), framed by :class:`monitor.ingest.framing.StreamFramer` and written with
-python-can's ``Logger``. Takes about half a minute."""
+python-can's ``Logger`` (about half a minute).
+
+The shipped scenarios: the virtual sensor (:class:`monitor.ingest.sensor.ScenarioSender`, what ``epg sensor``
+runs) streams each onto a python-can ``virtual`` bus at twice real time, and ``epg record``'s loop
+(:func:`monitor.ingest.record.record`) writes what the bus carries; the sensor's ground-truth timeline beside it
+(a few minutes: the scenarios' length at twice real time, and their labels). ``--scenarios-only`` skips the first
+part."""
 
 from __future__ import annotations
 
 import json
+import sys
+import threading
+import time
 from dataclasses import asdict
 
 import can
 import numpy as np
 
 from monitor.ingest.framing import frames_of
-from monitor.ingest.samples import SAMPLES
+from monitor.ingest.record import record
+from monitor.ingest.samples import SAMPLES, SCENARIO_LOGS
+from monitor.ingest.sensor import ScenarioSender, write_timeline
 from sim.labels import LabelOptions, label_run
 from sim.params import OperatingPoint
+from sim.scenario import load_scenario
 from sim.sensor import SensorModel
 
 #: (log, node, FD?, six channels?, operating point): damping at 15 µm wear crosses chaos, quasi-periodic, period 2.
@@ -26,7 +40,41 @@ SENSOR = SensorModel(window_s=DURATION_S, current_snr_db=60.0, voltage_snr_db=60
 OPTIONS = LabelOptions(section_points=1100, lyapunov_returns=0, transient_s=0.3, transient_mesh_periods=300)
 
 
+#: The scenario logs: phase a on CAN FD (the smallest stream the model reads: ~25 kB per second of log).
+SCENARIO_CHANNELS = 0b000001
+SCENARIO_SPEED = 2.0
+
+
+def scenario_log(name: str) -> None:
+    """Stream shipped scenario ``name`` onto a virtual bus and record it; its timeline beside the log."""
+    log_path, truth_path = SCENARIO_LOGS[name]
+    channel = f"epg-samples-{name}"
+    stop = threading.Event()
+    counts: dict = {}
+    with can.Bus(interface="virtual", channel=channel, fd=True) as rx, \
+            can.Bus(interface="virtual", channel=channel, fd=True) as tx:
+        recorder = threading.Thread(target=lambda: counts.update(record(rx, log_path, stop)))
+        recorder.start()
+        sender = ScenarioSender(tx, load_scenario(name), channels=SCENARIO_CHANNELS, speed=SCENARIO_SPEED)
+        stats = sender.run()
+        time.sleep(0.5)
+        stop.set()
+        recorder.join()
+    if sender.error or counts.get("frames") != stats["frames"]:
+        raise SystemExit(f"{name}: sent {stats['frames']}, recorded {counts.get('frames')} ({sender.error})")
+    write_timeline(sender.timeline(), truth_path)
+    truths = ", ".join(f"{t.get('regime', 'error')}" for t in sender.timeline()["stretches"])
+    print(f"wrote {log_path}: {counts['frames']} frames, {log_path.stat().st_size} bytes; truth: {truths}")
+
+
 def main() -> None:
+    if "--scenarios-only" not in sys.argv:
+        part_one()
+    for name in SCENARIO_LOGS:
+        scenario_log(name)
+
+
+def part_one() -> None:
     logs: dict[str, list[can.Message]] = {}
     made = []
     for k, (name, node, fd, six, op) in enumerate(STREAMS):

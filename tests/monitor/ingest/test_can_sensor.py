@@ -5,6 +5,7 @@ processes in a private network namespace."""
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import subprocess
@@ -13,6 +14,7 @@ import threading
 import time
 import uuid
 from collections import defaultdict
+from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import can
@@ -21,11 +23,13 @@ import pytest
 from can_streams import Kept, netns_problem
 from can_streams import ingestion as kept_ingestion
 
+from epg.cli import main as epg
 from monitor.ingest.codec import WAVE_MESSAGES, block_layouts, database, split_id
 from monitor.ingest.ingestion import Ingestion, LocalClassifier
 from monitor.ingest.live import Monitor, bus_factory
 from monitor.ingest.record import record
 from monitor.ingest.replay import replay
+from monitor.ingest.samples import LOGS
 from monitor.ingest.scoring import lines, scenario_time, score
 from monitor.ingest.sensor import ScenarioSender
 from monitor.ingest.settings import IngestSettings
@@ -43,6 +47,37 @@ def _channel() -> str:
 def _heard(bus: can.BusABC) -> tuple[list[can.Message], can.Notifier]:
     got: list[can.Message] = []
     return got, can.Notifier(bus, [got.append], timeout=0.05)
+
+
+def _epg(*argv: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        code = epg(list(argv))
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["sensor", "--bus", "virtual:x", "--scenario", "ramp-current", "--current", "20"], "exclude each other"),
+    (["sensor", "--bus", "virtual:x", "--scenario", "nowhere.json"], "nowhere.json: no such file"),
+    (["sensor", "--bus", "virtual:x", "--scenario", "no-such-name"], "none of the shipped scenarios"),
+    (["sensor", "--bus", "virtual:x", "--damping-ratio", "9"], "damping_ratio"),
+    (["sensor", "--bus", "nosuchinterface:x"], "--bus nosuchinterface:x: cannot open"),
+    (["sensor", "--bus", "virtual:x", "--speed", "0"], "--speed must be positive"),
+    (["sensor", "--bus", "virtual:x", "--duration", "-1"], "--duration must be positive"),
+    (["sensor", "--bus", "virtual:x", "--node", "16"], "node id 16"),
+    (["sensor", "--bus", "virtual:x", "--truth", "/nowhere/t.json"], "no such folder"),
+    (["record", "--bus", "virtual:x", "--out", "/nowhere/x.blf"], "no such folder"),
+    (["record", "--bus", "virtual:x", "--out", "x.blf", "--duration", "0"], "--duration must be positive"),
+    (["replay", str(LOGS[0]), "--truth", "/nowhere/t.json"], "cannot read the timeline"),
+])
+def test_bad_input_is_exit_2_with_a_message(argv, message):
+    code, _, err = _epg(*argv)
+    assert code == 2 and message in err, err
+
+
+def test_record_refuses_a_format_python_can_cannot_write(tmp_path):
+    code, _, err = _epg("record", "--bus", "virtual:x", "--out", str(tmp_path / "x.nope"), "--duration", "0.1")
+    assert code == 2 and "x.nope" in err and not (tmp_path / "x.nope").exists()
 
 
 def _served():
