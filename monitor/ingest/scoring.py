@@ -1,4 +1,8 @@
-"""Windows scored against a sensor's ground-truth timeline (``epg sensor --truth``): per stretch, the windows that
+"""Windows scored against a sensor's ground-truth timeline (``epg sensor --truth``): a window's place in the
+scenario is its first sample's index on the asset's clock over the stream's rate — the sensor's FirstSample counts
+from the scenario's t = 0, so the monitor (or ``epg record``) must hear the stream from its first frame: start it
+before the sensor. Frame timestamps would not do: a window's start time is read back from its latest block's stamp
+on the assumption of real time, which ``--speed`` and the solver's slips break. Per stretch, the windows that
 lie wholly where the stretch's label holds (from the labeller's ``holds_from_s`` to the stretch's end) are the
 steady ones — covered (classified, not ``unknown``) and agreeing — and the rest, inside a transient or across a
 stretch boundary, are scored apart; beside them, ``epg evaluate``'s accuracy on covered windows at the sensor's
@@ -31,18 +35,6 @@ def read_timeline(path: Path) -> dict:
     if timeline["wall_start_s"] is None:
         raise ParameterError(f"--truth {path}: the sensor never started its clock")
     return timeline
-
-
-def scenario_time(t_s: float, timeline: dict) -> float:
-    """Scenario time of an epoch time on the sensor's clock (its start, speed and slips)."""
-    shift = 0.0
-    speed, t0 = timeline["speed"], timeline["wall_start_s"]
-    for slip in timeline.get("slips", []):
-        at = t0 + slip["at_s"] / speed + shift
-        if t_s < at:
-            break
-        shift += min(slip["wall_s"], t_s - at)
-    return (t_s - t0 - shift) * speed
 
 
 def evaluation_figure(path: Path | None, snr_db: float | None) -> dict | None:
@@ -78,7 +70,7 @@ def score(results: list[dict], timeline: dict, window_s: float, evaluation: Path
     for r in results:
         if r["asset"] != timeline["node"]:
             continue
-        a = scenario_time(r["t_start_s"], timeline)
+        a = r["start_sample"] / r["fs_hz"]
         b = a + window_s
         mid = 0.5 * (a + b)
         truth = next((t for t in stretches if "start_s" in t and t["start_s"] <= mid < t["end_s"]), None)

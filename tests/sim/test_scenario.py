@@ -124,7 +124,7 @@ def test_shipped_scenarios_load_and_are_short():
         s = load_scenario(name)
         assert s.name == name and 10 <= s.duration_s <= 60
     ramp = [op.current_a for op in load_scenario("ramp-current").operating_points()]
-    assert ramp[0] < 10 and max(ramp) >= 40  # from light load past the periodic window
+    assert max(ramp) >= 40 and min(ramp) < 10  # from the periodic window at heavy load to light load
 
 
 @pytest.mark.slow

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sim.params import ParameterError
-from sim.sensor import SensorModel, decimate, edge_samples
+from sim.sensor import SensorModel, SensorStream, decimate, edge_samples
 from sim.spectrum import dominant_line, hann, hann_spectrum
 
 FS_IN = 20000.0
@@ -141,3 +141,29 @@ def test_errors_name_what_is_wrong():
         SensorModel(adc_bits=1)
     with pytest.raises(ParameterError, match="current_snr_db"):
         SensorModel(current_snr_db=float("nan"))
+
+
+def test_stream_decimates_across_chunks_as_the_whole_record_does():
+    """SensorStream, fed uneven chunks, gives each output sample exactly what decimating the whole record gives
+    it (the filter's support held back across chunk boundaries), after a pre-roll of ``edge_in`` input samples;
+    noise, gain and ADC then follow the window path's rules (codes on the ADC grid)."""
+    x = three_phase(duration_s=1.0, extra=(730.0, 0.5))
+    v = 30 * x
+    clean = SensorModel()
+    stream = SensorStream(clean, FS_IN, np.random.default_rng(0))
+    out = [stream.push(x[a:a + n], v[a:a + n]) for a, n in zip(range(0, 20000, 3001), [3001] * 7, strict=False)]
+    i = np.concatenate([o[0] for o in out])
+    ref = decimate(np.hstack([x, v]), FS_IN, clean.fs_hz)
+    assert stream.edge_in == 2 * stream.edge_out and i.shape[0] == (20000 - 1 - 2 * stream.edge_in) // 2 + 1
+    np.testing.assert_array_equal(i, ref[stream.edge_out:stream.edge_out + i.shape[0], :3])
+    np.testing.assert_array_equal(np.concatenate([o[1] for o in out]),
+                                  ref[stream.edge_out:stream.edge_out + i.shape[0], 3:])
+    noisy = SensorModel(current_snr_db=60.0, adc_bits=16)
+    s2 = SensorStream(noisy, FS_IN, np.random.default_rng(0))
+    pure = three_phase(duration_s=1.0)
+    j = np.concatenate([s2.push(pure[a:a + 5000], 30 * pure[a:a + 5000])[0] for a in range(0, 20000, 5000)])
+    step = noisy.quantisation_step(noisy.current_range_a)
+    np.testing.assert_allclose(j / step, np.round(j / step), atol=1e-9)
+    assert 57 < measured_snr_db(j, noisy.fs_hz).mean() < 63
+    with pytest.raises(ParameterError, match="integer factor"):
+        SensorStream(SensorModel(fs_hz=10000.0), 15000.0, np.random.default_rng(0))

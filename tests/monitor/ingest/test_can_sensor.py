@@ -30,7 +30,7 @@ from monitor.ingest.live import Monitor, bus_factory
 from monitor.ingest.record import record
 from monitor.ingest.replay import replay
 from monitor.ingest.samples import LOGS
-from monitor.ingest.scoring import lines, scenario_time, score
+from monitor.ingest.scoring import lines, score
 from monitor.ingest.sensor import ScenarioSender
 from monitor.ingest.settings import IngestSettings
 from monitor.models import DEFAULT_MODEL
@@ -164,8 +164,7 @@ def test_sensor_bus_ingestion_classification_scored_against_its_truth():
     assert s["total"]["steady"] + s["total"]["transient"] == len(results)
     first = s["stretches"][0]
     assert first["truth"] == "chaotic" and first["covered"] >= 3 and first["agreement"] >= 0.75
-    for r in results:
-        assert -0.01 < scenario_time(r["t_start_s"], timeline) < scenario.duration_s - 0.99
+    assert [r["start_sample"] for r in results] == [5000 * k for k in range(16)]  # the sensor's clock from t = 0
 
 
 @pytest.mark.slow
