@@ -257,6 +257,9 @@ def _add_sensor(sub) -> None:
     p.add_argument("--speed", type=float, default=1.0, metavar="X", help="X times real time (1)")
     p.add_argument("--duration", type=float, metavar="S",
                    help="stop after S s of stream (default: the scenario's length; an operating point: 3600 s)")
+    p.add_argument("--lead", type=float, metavar="S",
+                   help="seconds of stream made before sending starts (2; more on a host too loaded for the solver "
+                        "to keep up: the clock then slips, and a pause is a gap to a monitor)")
     p.add_argument("--snr-db", type=float, default=70.0, metavar="DB",
                    help="the sensor's SNR, fundamental over broadband noise (70)")
     p.add_argument("--truth", type=Path, metavar="TIMELINE.json", help="write the ground-truth timeline here")
@@ -321,7 +324,7 @@ def _sensor(args: argparse.Namespace) -> int:
 
     sender = ScenarioSender(bus, scenario, sensor=sensor, node=args.node, fd=args.fd, channels=channels,
                             speed=args.speed, until_s=args.duration, truth=not args.no_labels,
-                            seed=scenario.seed, on_truth=on_truth)
+                            seed=scenario.seed, lead_s=args.lead, on_truth=on_truth)
     print(f"epg sensor: {scenario.name!r} ({len(scenario.stretches)} stretches, "
           f"{sender.timeline()['duration_s']:g} s) as node {args.node} on {args.bus or 'the configured bus'}, "
           f"{'CAN FD' if args.fd else 'classic CAN'}, {CHANNEL_SETS[channels]}, {args.speed:g} x real time",

@@ -102,13 +102,15 @@ def _label(scenario: Scenario, starts, truths) -> None:
 
 class ScenarioSender:
     """Stream ``scenario`` onto ``bus`` as asset ``node``: :meth:`run` (blocking) or :meth:`start` (a thread);
-    :meth:`stop` ends it cleanly (workers stopped, the bus left to its owner). ``channels``: a
+    :meth:`stop` ends it cleanly (workers stopped, the bus left to its owner). ``lead_s``: stream made before the
+    clock starts (default START_CHUNKS × CHUNK_S; more, on a host too loaded for the solver to keep up, so that
+    the clock does not slip — a pause longer than a counter wrap is a gap to a monitor). ``channels``: a
     :data:`monitor.ingest.codec.CHANNEL_SETS` mask; ``until_s`` cuts the scenario short; ``truth`` False skips
     the labels; ``on_truth(dict)`` is called with each stretch's truth as it comes."""
 
     def __init__(self, bus: can.BusABC, scenario: Scenario, *, sensor: SensorModel = DEFAULT_SENSOR, node: int = 1,
                  fd: bool = True, channels: int = 0b111111, speed: float = 1.0, until_s: float | None = None,
-                 truth: bool = True, seed: int = 0, send_timeout_s: float = 0.05,
+                 truth: bool = True, seed: int = 0, send_timeout_s: float = 0.05, lead_s: float | None = None,
                  on_truth: Callable[[dict], None] | None = None) -> None:
         if not speed > 0:
             raise ParameterError(f"the speed must be positive, got {speed}")
@@ -121,6 +123,9 @@ class ScenarioSender:
         self.bus, self.scenario, self.sensor, self.node, self.fd = bus, scenario, sensor, node, fd
         self.channels, self.speed, self.until_s, self.truth, self.seed = channels, speed, until_s, truth, seed
         self.send_timeout_s, self.on_truth = send_timeout_s, on_truth
+        if lead_s is not None and not lead_s > 0:
+            raise ParameterError(f"the lead must be positive, got {lead_s} s")
+        self.start_chunks = START_CHUNKS if lead_s is None else max(1, round(lead_s / CHUNK_S))
         self.stop_event = threading.Event()
         self.truths: list[dict] = []
         self.slips: list[dict] = []
@@ -165,7 +170,7 @@ class ScenarioSender:
         ``wall_s`` in all (the workers' start-up and the last labels too), the latest frame's lateness. A solver
         failure ends the stream early, said in :attr:`error`."""
         ctx = mp.get_context("spawn")  # never fork a process that holds a bus and threads
-        chunks, truths, stop = ctx.Queue(maxsize=LEAD_CHUNKS), ctx.Queue(), ctx.Event()
+        chunks, truths, stop = ctx.Queue(maxsize=max(LEAD_CHUNKS, self.start_chunks)), ctx.Queue(), ctx.Event()
         starts = ctx.Queue() if self.truth else None
         workers = [ctx.Process(target=_produce, args=(self.scenario, self.sensor, self.until_s, self.seed, chunks,
                                                       starts, stop), daemon=True, name="epg-sensor-stream")]
@@ -204,7 +209,7 @@ class ScenarioSender:
     def _stream(self, chunks, truths, producer) -> bool:
         """Send the chunks as they come; True when the stream ended as it should (not stopped, no error)."""
         framer = StreamFramer(self.node, self.sensor.fs_hz, self.channels, self.fd, 0.0)
-        while (chunks.qsize() < START_CHUNKS and producer.is_alive() and not self.stop_event.is_set()):
+        while chunks.qsize() < self.start_chunks and producer.is_alive() and not self.stop_event.is_set():
             self._collect(truths, timeout_s=0.05)
         self._mono0, self.wall_start_s, shift = time.monotonic(), time.time(), 0.0
         while not self.stop_event.is_set():

@@ -106,7 +106,7 @@ def test_sent_frames_counters_first_samples_timestamps_and_pacing():
     """3 s of a two-stretch scenario at real time, six channels on CAN FD: every channel's counters roll by one
     and FirstSample by 31 (mod 1024) from 0, the meter status comes every 0.1 s, and each block goes out at its
     last sample's time on the sensor's clock — no earlier, and no later than 0.25 s (the virtual bus stamps the
-    send time)."""
+    send time). On a loaded host the solver may fall behind: the clock then slips, by what the timeline says."""
     channel = _channel()
     scenario = Scenario("pace", (Stretch(1.5, current_a=20.0), Stretch(1.5, current_a=40.0)))
     with can.Bus(interface="virtual", channel=channel, fd=True) as tx, \
@@ -116,7 +116,7 @@ def test_sent_frames_counters_first_samples_timestamps_and_pacing():
         stats = sender.run()
         time.sleep(0.2)
         notifier.stop()
-    assert sender.error is None and sender.slips == []
+    assert sender.error is None
     assert stats["frames"] == len(got) and stats["send_failures"] == 0
     samples = round(stats["stream_s"] * 1e4)
     assert samples > 29800  # 3 s less the anti-alias filter's start-up hold-back of a few ms
@@ -127,17 +127,26 @@ def test_sent_frames_counters_first_samples_timestamps_and_pacing():
         assert len(c) == samples // 31
         assert c[0] == 0 and f[0] == 0
         assert np.all(np.diff(c) % 16 == 1) and np.all(np.diff(f) % 1024 == 31)
-        due = sender.wall_start_s + (31 * np.arange(len(t)) + 30) / 1e4
-        assert np.all(t - due > -0.003) and np.all(t - due < 0.25)
-    np.testing.assert_allclose(np.diff(status), 0.1, atol=0.05)
+        _on_time(t, (31 * np.arange(len(t)) + 30) / 1e4, sender)
     assert len(status) == int(np.ceil(samples // 31 * 31 / 1e4 / 0.1))
+    _on_time(np.array(status), 0.1 * np.arange(len(status)), sender)
+
+
+def _on_time(sent: np.ndarray, stamp: np.ndarray, sender: ScenarioSender) -> None:
+    """Frames stamped ``stamp`` on the sensor's clock went out at that time after its start and slips, no earlier
+    and no later than 0.25 s."""
+    shift = sum(np.where(stamp >= slip["at_s"] - 1e-9, slip["wall_s"], 0.0) for slip in sender.slips)
+    late = sent - (sender.wall_start_s + stamp + shift)
+    assert np.all(late > -0.003) and np.all(late < 0.25), (late.min(), late.max())
 
 
 @pytest.mark.slow
 def test_sensor_bus_ingestion_classification_scored_against_its_truth():
     """A chaotic then a periodic stretch, six channels at 70 dB, through a virtual bus into the live monitor with
-    the shipped model, at twice real time: every window maps onto the scenario's clock and is scored against the
-    sensor's own timeline; the steady windows agree, the transient ones are counted apart."""
+    the shipped model, in real time: every window maps onto the scenario's clock and is scored against the
+    sensor's own timeline; the steady windows agree, the transient ones are counted apart. The whole stream is
+    made before the clock starts (``lead_s``): a pause longer than a counter wrap — the clock slipping behind a
+    solver starved on a loaded host — is a gap to the monitor, which refuses the windows across it."""
     channel = _channel()
     served = _served()
     results: list[dict] = []
@@ -150,7 +159,7 @@ def test_sensor_bus_ingestion_classification_scored_against_its_truth():
     thread.start()
     time.sleep(0.3)
     with can.Bus(interface="virtual", channel=channel, fd=True) as tx:
-        sender = ScenarioSender(tx, scenario, speed=2.0)
+        sender = ScenarioSender(tx, scenario, lead_s=scenario.duration_s + 1.0)
         sender.run()
     time.sleep(0.5)
     monitor.stop_event.set()
@@ -159,7 +168,7 @@ def test_sensor_bus_ingestion_classification_scored_against_its_truth():
     assert [t["index"] for t in timeline["stretches"]] == [0, 1]
     s = score(results, timeline, served.window_s)
     print("\n".join(lines(s)))
-    assert s["outside"] == 0 and s["total"]["refused"] == 0
+    assert s["outside"] == 0 and s["total"]["refused"] == 0, (monitor.stats.snapshot(), sender.slips)
     assert s["total"]["windows"] == len(results) == 16
     assert s["total"]["steady"] + s["total"]["transient"] == len(results)
     first = s["stretches"][0]
@@ -188,7 +197,8 @@ def test_record_then_replay_gives_what_was_heard(tmp_path, suffix):
         rt = threading.Thread(target=lambda: counts.update(record(rx, out, stop)))
         rt.start()
         time.sleep(0.3)
-        stats = ScenarioSender(tx, scenario, speed=2.0, truth=False, channels=0b000111).run()
+        stats = ScenarioSender(tx, scenario, speed=2.0, truth=False, channels=0b000111,
+                               lead_s=scenario.duration_s + 1.0).run()
         time.sleep(0.3)
         stop.set()
         rt.join(10)
@@ -231,7 +241,7 @@ for _ in range(600):
     except OSError:
         time.sleep(0.2)
 "
-{py} -m epg sensor --bus udp_multicast:{group} --scenario two.yaml --channels currents --speed 0.5 \
+{py} -m epg sensor --bus udp_multicast:{group} --scenario two.yaml --channels currents --speed 0.5 --lead 8 \
     --truth truth.json > sensor.out 2> sensor.err
 SENT=$?
 sleep 1
