@@ -41,7 +41,7 @@ SIM_RATE_HZ = 20000.0
 LEAD_CHUNKS = 16
 #: Chunks waiting before the sender starts its clock (2 s of stream).
 START_CHUNKS = 4
-#: A chunk whose first frame is this late when it arrives has waited on the solver: the clock slips.
+#: A chunk waited for (the queue empty) whose first frame is this late has waited on the solver: the clock slips.
 SLIP_S = 0.1
 #: Frames due within this much of each other are sent together (s).
 SEND_GRANULE_S = 0.002
@@ -212,15 +212,20 @@ class ScenarioSender:
         while chunks.qsize() < self.start_chunks and producer.is_alive() and not self.stop_event.is_set():
             self._collect(truths, timeout_s=0.05)
         self._mono0, self.wall_start_s, shift = time.monotonic(), time.time(), 0.0
+        waited = False
         while not self.stop_event.is_set():
             self._collect(truths, timeout_s=0)
             try:
-                item = chunks.get(timeout=0.05)
+                item = chunks.get_nowait()
             except queue.Empty:
-                if not producer.is_alive() and chunks.empty():
-                    self.error = f"the stream's worker ended unexpectedly (exit code {producer.exitcode})"
-                    return False
-                continue
+                waited = True  # the solver is behind: this chunk's frames may be late through no fault of ours
+                try:
+                    item = chunks.get(timeout=0.05)
+                except queue.Empty:
+                    if not producer.is_alive() and chunks.empty():
+                        self.error = f"the stream's worker ended unexpectedly (exit code {producer.exitcode})"
+                        return False
+                    continue
             if item[0] == "end":
                 return True
             if item[0] == "error":
@@ -234,9 +239,10 @@ class ScenarioSender:
             self.stats["stream_s"] += current.shape[0] / self.sensor.fs_hz
             if frames:
                 late = time.monotonic() - (self._mono0 + shift + frames[0].timestamp / self.speed)
-                if late > SLIP_S:  # waited on the solver: the clock slips, and the timeline says so
+                if waited and late > SLIP_S:  # waited on the solver: the clock slips, and the timeline says so
                     self.slips.append({"at_s": frames[0].timestamp, "wall_s": late})
                     shift += late
+            waited = False  # a late sender with chunks waiting catches up in a burst instead (no pause)
             sent = self._send(frames, shift)
             self.stats["sending_s"] = time.monotonic() - self._mono0
             if not sent:

@@ -55,13 +55,16 @@ def scenario_log(name: str) -> None:
             can.Bus(interface="virtual", channel=channel, fd=True) as tx:
         recorder = threading.Thread(target=lambda: counts.update(record(rx, log_path, stop)))
         recorder.start()
-        sender = ScenarioSender(tx, load_scenario(name), channels=SCENARIO_CHANNELS, speed=SCENARIO_SPEED)
+        scenario = load_scenario(name)
+        sender = ScenarioSender(tx, scenario, channels=SCENARIO_CHANNELS, speed=SCENARIO_SPEED,
+                                lead_s=scenario.duration_s + 1.0)  # all made first: no slip, no pause in the log
         stats = sender.run()
         time.sleep(0.5)
         stop.set()
         recorder.join()
-    if sender.error or counts.get("frames") != stats["frames"]:
-        raise SystemExit(f"{name}: sent {stats['frames']}, recorded {counts.get('frames')} ({sender.error})")
+    if sender.error or sender.slips or counts.get("frames") != stats["frames"]:
+        raise SystemExit(f"{name}: sent {stats['frames']}, recorded {counts.get('frames')} ({sender.error}; "
+                         f"slips {sender.slips})")
     write_timeline(sender.timeline(), truth_path)
     truths = ", ".join(f"{t.get('regime', 'error')}" for t in sender.timeline()["stretches"])
     print(f"wrote {log_path}: {counts['frames']} frames, {log_path.stat().st_size} bytes; truth: {truths}")

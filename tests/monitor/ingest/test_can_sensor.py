@@ -207,7 +207,8 @@ def test_record_then_replay_gives_what_was_heard(tmp_path, suffix):
     assert counts["frames"] == stats["frames"] == counts["waveform"] + counts["meter"]
     s = replay(out, kept_ingestion(replay_kept))
     assert s["frames"] == stats["frames"] and s["skipped"] == {}
-    assert [r["start_sample"] for r in s["results"]] == [r["start_sample"] for r in live] and len(live) == 5
+    # 3 s less the filter's 3.4 ms hold-back: the window at 2 s lacks its last samples
+    assert [r["start_sample"] for r in s["results"]] == [r["start_sample"] for r in live] and len(live) == 4
     for a, b in zip(live_kept.windows, replay_kept.windows, strict=True):
         np.testing.assert_array_equal(a.current_a, b.current_a)
 
