@@ -29,10 +29,11 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import can  # noqa: E402
 import numpy as np  # noqa: E402
 
+from monitor.ingest.bus import bus_factory  # noqa: E402
 from monitor.ingest.codec import database  # noqa: E402
 from monitor.ingest.framing import StreamFramer  # noqa: E402
 from monitor.ingest.ingestion import Ingestion, LocalClassifier  # noqa: E402
-from monitor.ingest.live import Monitor, bus_factory  # noqa: E402
+from monitor.ingest.live import Monitor  # noqa: E402
 from monitor.ingest.replay import replay  # noqa: E402
 from monitor.ingest.settings import IngestSettings  # noqa: E402
 from monitor.model_card import read_card  # noqa: E402

@@ -16,8 +16,9 @@ import uuid
 
 import can
 
+from monitor.ingest.bus import bus_factory
 from monitor.ingest.ingestion import Ingestion, LocalClassifier
-from monitor.ingest.live import Monitor, bus_factory
+from monitor.ingest.live import Monitor
 from monitor.ingest.scoring import lines, score
 from monitor.ingest.sensor import ScenarioSender
 from monitor.ingest.settings import IngestSettings

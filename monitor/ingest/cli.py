@@ -185,7 +185,8 @@ def _print_score(args: argparse.Namespace, results: list[dict], window_s: float)
 def _monitor(args: argparse.Namespace) -> int:
     import can
 
-    from monitor.ingest.live import Monitor, bus_factory
+    from monitor.ingest.bus import bus_factory
+    from monitor.ingest.live import Monitor
     from monitor.ingest.stats import serve_metrics
 
     results: list[dict] = []
@@ -295,8 +296,8 @@ def _sensor(args: argparse.Namespace) -> int:
 
     import can
 
+    from monitor.ingest.bus import bus_factory
     from monitor.ingest.codec import CHANNEL_SETS
-    from monitor.ingest.live import bus_factory
     from monitor.ingest.sensor import DEFAULT_SENSOR, ScenarioSender, write_timeline
 
     if args.duration is not None and not args.duration > 0:
@@ -370,7 +371,7 @@ def _add_record(sub) -> None:
 def _record(args: argparse.Namespace) -> int:
     import can
 
-    from monitor.ingest.live import bus_factory
+    from monitor.ingest.bus import bus_factory
     from monitor.ingest.record import record
 
     for name in ("duration", "idle"):

@@ -1,11 +1,10 @@
-"""The live bus loop of ``epg monitor``: the bus opened for CAN FD through ``can.Bus``, a ``Notifier`` feeding a
-bounded queue, the ingestion worker on the calling thread, the verdict frame sent back per window, the bus
-reopened with back-off after a bus error, a clean stop (the queue drained, the last windows decided and sent,
-the bus shut down)."""
+"""The live bus loop of ``epg monitor``: the bus opened for CAN FD (:func:`monitor.ingest.bus.bus_factory`), a
+``Notifier`` feeding a bounded queue, the ingestion worker on the calling thread, the verdict frame sent back per
+window, the bus reopened with back-off after a bus error, a clean stop (the queue drained, the last windows
+decided and sent, the bus shut down)."""
 
 from __future__ import annotations
 
-import errno
 import logging
 import queue
 import threading
@@ -14,42 +13,13 @@ from collections.abc import Callable
 
 import can
 
+from monitor.ingest.bus import send_retrying
 from monitor.ingest.codec import VERDICT_MESSAGE, encode_message, verdict_values
 from monitor.ingest.ingestion import BATCH_FRAMES, Ingestion
 from monitor.ingest.listener import QueueListener
 from monitor.ingest.settings import IngestSettings
 
 log = logging.getLogger(__name__)
-
-
-def bus_factory(spec: str | None, **kwargs) -> Callable[[], can.BusABC]:
-    """A bus opener for ``spec`` = ``INTERFACE:CHANNEL`` (``socketcan:vcan0``, ``virtual:demo``,
-    ``udp_multicast:239.74.163.2``) or None: python-can's own configuration (``can.rc``, its config file,
-    ``CAN_INTERFACE``/``CAN_CHANNEL``…). Always FD, so that FD frames are seen (and counted where not expected)."""
-    config = dict(kwargs)
-    if spec:
-        interface, _, channel = spec.partition(":")
-        config["interface"] = interface
-        if channel:
-            config["channel"] = channel
-    return lambda: can.Bus(fd=True, **config)
-
-
-def send_retrying(bus: can.BusABC, msg: can.Message, timeout_s: float) -> can.CanError | None:
-    """Send ``msg``, retried while the interface's queue is full (ENOBUFS, as SocketCAN says it) within
-    ``timeout_s``; the error that stopped it, or None when sent."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        try:
-            bus.send(msg, timeout=timeout_s)
-            return None
-        except can.CanOperationError as exc:
-            if exc.error_code == errno.ENOBUFS and time.monotonic() < deadline:
-                time.sleep(0.001)
-                continue
-            return exc
-        except can.CanError as exc:
-            return exc
 
 
 class Monitor:

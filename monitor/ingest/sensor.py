@@ -26,9 +26,9 @@ from pathlib import Path
 import can
 import numpy as np
 
+from monitor.ingest.bus import send_retrying
 from monitor.ingest.codec import CHANNEL_SETS
 from monitor.ingest.framing import StreamFramer
-from monitor.ingest.live import send_retrying
 from sim.params import ParameterError, SolverFailure
 from sim.scenario import CHUNK_S, Scenario
 from sim.sensor import SensorModel, edge_samples

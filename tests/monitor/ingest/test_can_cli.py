@@ -15,7 +15,8 @@ import pytest
 from can_streams import frames, ingestion, signals
 
 from epg.cli import main as epg
-from monitor.ingest.live import Monitor, bus_factory
+from monitor.ingest.bus import bus_factory
+from monitor.ingest.live import Monitor
 from monitor.ingest.samples import LOGS
 from monitor.ingest.settings import IngestSettings
 from monitor.ingest.stats import serve_metrics

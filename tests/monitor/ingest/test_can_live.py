@@ -21,8 +21,9 @@ import pytest
 from can.interfaces.virtual import VirtualBus
 from can_streams import Kept, frames, ingestion, netns_problem, signals
 
+from monitor.ingest.bus import bus_factory
 from monitor.ingest.codec import NODE_MASK, REGIMES, VERDICT_MESSAGE, VERDICT_STATUS, database
-from monitor.ingest.live import Monitor, bus_factory
+from monitor.ingest.live import Monitor
 from monitor.ingest.samples import LOGS
 from monitor.ingest.settings import IngestSettings
 

@@ -24,9 +24,10 @@ from can_streams import Kept, netns_problem
 from can_streams import ingestion as kept_ingestion
 
 from epg.cli import main as epg
+from monitor.ingest.bus import bus_factory
 from monitor.ingest.codec import WAVE_MESSAGES, block_layouts, database, split_id
 from monitor.ingest.ingestion import Ingestion, LocalClassifier
-from monitor.ingest.live import Monitor, bus_factory
+from monitor.ingest.live import Monitor
 from monitor.ingest.record import record
 from monitor.ingest.replay import replay
 from monitor.ingest.samples import LOGS
