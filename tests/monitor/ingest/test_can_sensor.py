@@ -146,9 +146,9 @@ def test_sensor_bus_ingestion_classification_scored_against_its_truth():
     """A chaotic then a periodic stretch, six channels at 70 dB, through a virtual bus into the live monitor with
     the shipped model: every window maps onto the scenario's clock and is scored against the sensor's own
     timeline; the steady windows agree, the transient ones are counted apart. The whole stream is made first
-    (``lead_s``) and sent at 50 × real time (real-time pacing is the test above): a pause of the sender longer
-    than a FirstSample wrap, which a starved process on a loaded host makes, is a gap to the monitor (it places
-    blocks by their stamps as well), which refuses the windows across it."""
+    (``lead_s``) and sent in real time. Known limit: a pause of the sending thread longer than a FirstSample wrap
+    (102.4 ms of stream) — a starved process on a host loaded far beyond its cores — is a gap to the monitor,
+    which places blocks by their stamps as well and refuses the windows across it (seen at load average ~20)."""
     channel = _channel()
     served = _served()
     results: list[dict] = []
@@ -161,7 +161,7 @@ def test_sensor_bus_ingestion_classification_scored_against_its_truth():
     thread.start()
     time.sleep(0.3)
     with can.Bus(interface="virtual", channel=channel, fd=True) as tx:
-        sender = ScenarioSender(tx, scenario, speed=50.0, lead_s=scenario.duration_s + 1.0)
+        sender = ScenarioSender(tx, scenario, lead_s=scenario.duration_s + 1.0)
         sender.run()
     time.sleep(0.5)
     monitor.stop_event.set()
@@ -175,7 +175,6 @@ def test_sensor_bus_ingestion_classification_scored_against_its_truth():
     assert s["total"]["steady"] + s["total"]["transient"] == len(results)
     first = s["stretches"][0]
     assert first["truth"] == "chaotic" and first["covered"] >= 3 and first["agreement"] >= 0.75
-    assert sender.timeline()["speed"] == 50.0
     assert [r["start_sample"] for r in results] == [5000 * k for k in range(16)]  # the sensor's clock from t = 0
 
 
