@@ -26,7 +26,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin, TransformerMixin, clone
 from sklearn.pipeline import Pipeline
 
-from monitor.analysis import current_spectrum, estimate_speed, window_rows
+from monitor.analysis import CurrentSpectrum, SpeedEstimate, current_spectrum, estimate_speed, window_rows
 from monitor.estimators import default_estimator
 from monitor.features import CurrentFeatures, WindowTransformerMixin, line_names
 from monitor.plausibility import DEFAULT_PLAUSIBILITY, PlausibilityLimits, plausibility
@@ -70,11 +70,14 @@ def split_targets(y: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class WindowAnalysis:
-    """What one window gives before the classifier: its features (NaN when gated) and the two verdicts."""
+    """What one window gives before the classifier: its features (NaN when gated), the two verdicts, and the
+    spectrum and speed estimate they came from (None where the gate stopped before making them)."""
 
     features: np.ndarray
     quality: Verdict
     plausibility: Verdict
+    spectrum: CurrentSpectrum | None = None
+    speed: SpeedEstimate | None = None
 
     @property
     def usable(self) -> bool:
@@ -124,13 +127,13 @@ class WindowFeatures(WindowTransformerMixin, TransformerMixin, BaseEstimator):
         spec = current_spectrum(window, rows) if spectral else None
         quality = assess(window, rows, spec, self.quality_limits)
         if not quality.ok:
-            return WindowAnalysis(np.full(n, np.nan), quality, Verdict())
+            return WindowAnalysis(np.full(n, np.nan), quality, Verdict(), spec)
         speed = estimate_speed(window, spec)
         x = self._features.window_features(window, spec, speed)
         plausible = plausibility(window, speed, x, self.plausibility_limits)
         if not plausible.ok:
-            return WindowAnalysis(np.full(n, np.nan), quality, plausible)
-        return WindowAnalysis(x, quality, plausible)
+            return WindowAnalysis(np.full(n, np.nan), quality, plausible, spec, speed)
+        return WindowAnalysis(x, quality, plausible, spec, speed)
 
 
 class RegimeClassifier(ClassifierMixin, BaseEstimator):
@@ -268,7 +271,9 @@ class Prediction:
     for all but the first. ``period`` is None unless the period's evidence stands above the noise floor.
     ``evidence``: the window's named features (dB re the fundamental, margins in dB, Hz, A; None where a feature
     is undefined), empty for a refused or implausible window; what a person checks a label against, so the REST
-    answer carries it beside :meth:`to_dict`'s content."""
+    answer carries it beside :meth:`to_dict`'s content. ``spectrum`` and ``speed``: the window's analysis (None
+    where the gate stopped first), which the asset history reads its operating estimates and spectrum from
+    (:mod:`monitor.store.history`) rather than computing them again."""
 
     label: str
     status: str
@@ -278,6 +283,8 @@ class Prediction:
     plausibility: Verdict
     reasons: tuple[Reason, ...]
     evidence: dict[str, float | None] = field(default_factory=dict)
+    spectrum: CurrentSpectrum | None = field(default=None, compare=False, repr=False)
+    speed: SpeedEstimate | None = field(default=None, compare=False, repr=False)
 
     def to_dict(self) -> dict:
         return {"label": self.label, "status": self.status, "probabilities": self.probabilities,
@@ -321,7 +328,8 @@ def classify_window(model: Pipeline, window: Window) -> Prediction:
     evidence = {} if not analysis.usable else {
         name: (v if math.isfinite(v) else None)
         for name, v in zip(_names(features), analysis.features.tolist(), strict=True)}
-    return Prediction(label, status, probabilities, period, analysis.quality, analysis.plausibility, reasons, evidence)
+    return Prediction(label, status, probabilities, period, analysis.quality, analysis.plausibility, reasons, evidence,
+                      analysis.spectrum, analysis.speed)
 
 
 def reported_period(clf: RegimeClassifier, step: WindowFeatures, features: np.ndarray,

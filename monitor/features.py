@@ -36,6 +36,7 @@ for phase a alone, three phases only lower its variance (:mod:`monitor.analysis`
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from fractions import Fraction
 from functools import lru_cache
@@ -210,6 +211,16 @@ def line_names(ratio: float) -> tuple[str, str]:
     serving names a period's line every periodic window."""
     r = _ratio_name(ratio)
     return f"line_fs-{r}fm_db", f"line_fs+{r}fm_db"
+
+
+_LINE_NAME = re.compile(r"line_fs([+-])(\d+(?:/\d+)?)fm_db")
+
+
+def line_of_name(name: str) -> tuple[int, float] | None:
+    """The line a :func:`line_names` feature measures, as (side −1 or +1, r) for f_s ± r·f_mesh; None for any other
+    feature (the asset history places an answer's lines on its spectrum by their names)."""
+    m = _LINE_NAME.fullmatch(name)
+    return None if m is None else (1 if m[1] == "+" else -1, float(Fraction(m[2])))
 
 
 @lru_cache(maxsize=64)

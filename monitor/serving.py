@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.pipeline import Pipeline
 
-from monitor.classifier import classify_window, load_model
+from monitor.classifier import Prediction, classify_window, load_model
 from monitor.model_card import read_card
 from monitor.recording import model_window
 from monitor.window import Window
@@ -87,7 +87,11 @@ def load_served(path: Path) -> ServedModel:
 def answer(served: ServedModel, window: Window, started_s: float) -> dict:
     """The answer for one window: the prediction's dict, ``evidence``, ``model`` and ``latency_ms`` (since
     ``started_s``, a :func:`time.perf_counter` reading taken when the request arrived)."""
-    p = classify_window(served.model, window)
+    return answer_of(served, classify_window(served.model, window), started_s)
+
+
+def answer_of(served: ServedModel, p: Prediction, started_s: float) -> dict:
+    """:func:`answer` of a prediction already made (a caller that also records it in an asset's history)."""
     return {**p.to_dict(), "evidence": p.evidence, "model": served.info,
             "latency_ms": (time.perf_counter() - started_s) * 1e3}
 

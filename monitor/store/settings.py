@@ -18,6 +18,12 @@ class StoreSettings(BaseSettings):
 
     data_dir: Path = Field(Path("data"), description="the store's folder: the SQLite file, model and dataset files")
     database_url: str | None = Field(None, description="SQLAlchemy URL, e.g. postgresql+psycopg://u:p@host/epg")
+    history_max_age_days: float | None = Field(90.0, gt=0, description="an asset's classifications older than this "
+                                                                       "are deleted as new ones are written "
+                                                                       "(none: kept however old)")
+    history_max_windows: int | None = Field(100_000, ge=1, description="most classifications kept per asset, the "
+                                                                       "newest (none: no limit)")
+    summary_windows: int = Field(20, ge=1, le=10_000, description="windows the asset summary's verdict is over")
 
     @property
     def store_url(self) -> str:
