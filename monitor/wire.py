@@ -6,7 +6,8 @@ row-major (n samples × c channels) with c = 1 (i_a), 3 (i_a, i_b, i_c), 4 (i_a,
 (the three currents, then the line voltages) — a recording file's columns — in A and V. Shape and rate travel
 as query parameters ``fs_hz``, ``channels`` and optionally ``samples`` (a check of the body's length), or as the
 headers ``X-Epg-Fs-Hz``, ``X-Epg-Channels``, ``X-Epg-Samples``; the asset as ``preset`` (a preset's name) or
-``asset`` (the JSON of :meth:`sim.asset.Asset.to_dict`), the same way.
+``asset`` (the JSON of :meth:`sim.asset.Asset.to_dict`), the same way; or a registered asset's id, ``asset_id``
+(whose history then records the answer).
 
 JSON body: ``{"current_a": [[i_a…], [i_b…], [i_c…]], "voltage_v": [[v_ab…], [v_bc…], [v_ca…]] | null, "fs_hz": …,
 "asset": preset name | asset object | null}``: one array per channel (1 or 3 for the current), channel-major
@@ -34,7 +35,7 @@ DTYPES = {"float32": SAMPLE_DTYPE, "float64": np.dtype("<f8")}
 CHANNELS = (1, 3, 4, 6)
 #: Header names of the binary body's parameters (query parameter ``fs_hz`` ↔ header ``X-Epg-Fs-Hz``).
 HEADERS = {"fs_hz": "X-Epg-Fs-Hz", "channels": "X-Epg-Channels", "samples": "X-Epg-Samples",
-           "dtype": "X-Epg-Dtype", "preset": "X-Epg-Preset", "asset": "X-Epg-Asset"}
+           "dtype": "X-Epg-Dtype", "preset": "X-Epg-Preset", "asset": "X-Epg-Asset", "asset_id": "X-Epg-Asset-Id"}
 
 
 class WireError(ValueError):

@@ -16,9 +16,9 @@ from fastapi_offline import FastAPIOffline
 from pydantic.json_schema import models_json_schema
 
 from monitor.store import db
-from service import __version__, errors
+from service import __version__, errors, metrics
 from service.models import ModelSlot
-from service.routes import classify, health, inference
+from service.routes import assets, classify, health, inference
 from service.schemas import BatchRequest, InferRequest, WindowRequest
 from service.settings import Settings
 
@@ -42,13 +42,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.models.load()
         yield
         engine.dispose()
+        metrics.worker_exit()
 
     app = FastAPIOffline(title="epg", version=__version__, description=DESCRIPTION, lifespan=lifespan)
     app.state.settings = settings
     app.state.models = ModelSlot(settings.model_path)
     errors.install(app)
-    for module in (classify, inference, health):
+    for module in (classify, inference, health, assets, metrics):
         app.include_router(module.router)
+    app.add_middleware(metrics.MetricsMiddleware)
     app.openapi = lambda: openapi(app)
     return app
 

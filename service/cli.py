@@ -6,6 +6,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from sim.params import ParameterError
@@ -54,12 +57,30 @@ def _serve(args: argparse.Namespace) -> int:
     _migrate(settings.store_url)
     # uvicorn's workers build the app from the environment: hand them the flags the same way
     os.environ.update({f"EPG_{k.upper()}": str(v) for k, v in overrides.items()})
-    try:
-        uvicorn.run("service.app:create_app", factory=True, host=settings.host, port=settings.port,
-                    workers=settings.workers, log_config=log_config(settings), access_log=settings.access_log)
-    except KeyboardInterrupt:  # SIGTERM/Ctrl-C after uvicorn's graceful shutdown: a normal stop
-        pass
+    with _metrics_folder(settings.workers):
+        try:
+            uvicorn.run("service.app:create_app", factory=True, host=settings.host, port=settings.port,
+                        workers=settings.workers, log_config=log_config(settings), access_log=settings.access_log)
+        except KeyboardInterrupt:  # SIGTERM/Ctrl-C after uvicorn's graceful shutdown: a normal stop
+            pass
     return 0
+
+
+@contextmanager
+def _metrics_folder(workers: int) -> Iterator[None]:
+    """With several workers, prometheus-client's multiprocess mode: a temporary folder for the workers' metric
+    files (set before they start, removed when the server stops); one the environment names already is kept."""
+    from service.metrics import MULTIPROC_ENV
+
+    if workers < 2 or os.environ.get(MULTIPROC_ENV):
+        yield
+        return
+    with tempfile.TemporaryDirectory(prefix="epg-metrics-") as folder:
+        os.environ[MULTIPROC_ENV] = folder
+        try:
+            yield
+        finally:
+            del os.environ[MULTIPROC_ENV]
 
 
 def spec_text() -> str:

@@ -58,6 +58,9 @@ class WindowRequest(BaseModel):
                                                                 "when higher)")
     asset: AssetSpec | None = Field(None, description="a preset's name or the asset's data; default: the model "
                                                       "card's asset")
+    asset_id: str | None = Field(None, description="a registered asset (PUT /v1/assets/{id}): its machine data, "
+                                                   "and its history records the answer; not with asset",
+                                 max_length=64)
 
 
 class BatchRequest(BaseModel):

@@ -105,10 +105,11 @@ async def model_window(served: ServedModel, settings: Settings, current: np.ndar
 
 
 async def request_window(served: ServedModel, settings: Settings, req: WindowRequest,
-                         loc: tuple[str | int, ...] = ("body",)) -> Window:
-    """The model's window of a JSON window request."""
+                         loc: tuple[str | int, ...] = ("body",), asset: Asset | None = None) -> Window:
+    """The model's window of a JSON window request; ``asset`` (a registered asset's machine) over the request's."""
     try:
         current, voltage = decode_json_channels(req.current_a, req.voltage_v)
     except WireError as exc:
         raise ClientError(422, (*loc, exc.field), exc.message) from None
-    return await model_window(served, settings, current, voltage, req.fs_hz, resolve_asset(req.asset, served), loc)
+    return await model_window(served, settings, current, voltage, req.fs_hz, asset or resolve_asset(req.asset, served),
+                              loc)

@@ -10,10 +10,10 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.responses import Response
 from starlette.concurrency import run_in_threadpool
 
-from monitor.serving import answer
 from monitor.wire import BINARY_TYPE, HEADERS, JSON_TYPE, WireError, decode_binary
-from service.deps import ModelDep, SettingsDep
+from service.deps import ModelDep, SettingsDep, StoreDep
 from service.errors import ClientError, json_response
+from service.history import answers, recorded, stored_asset
 from service.schemas import BatchAnswer, BatchRequest, Classification, NativeError, WindowRequest
 from service.windows import asset_spec, model_window, parse_json, read_body, request_window, resolve_asset
 
@@ -22,6 +22,7 @@ router = APIRouter(prefix="/v1", tags=["classify"])
 _ERRORS = {413: {"model": NativeError, "description": "body over the limit"},
            415: {"model": NativeError, "description": "neither application/json nor application/octet-stream"},
            422: {"model": NativeError, "description": "a field at fault, named in loc"},
+           404: {"model": NativeError, "description": "no asset is registered under the asset_id"},
            503: {"model": NativeError, "description": "no model is being served"}}
 
 
@@ -34,6 +35,7 @@ BINARY_PARAMS: dict[str, tuple[type, str]] = {
     "dtype": (str, "binary body: float32 (default) or float64"),
     "preset": (str, "binary body: the asset as a preset's name"),
     "asset": (str, "binary body: the asset's data as JSON"),
+    "asset_id": (str, "binary body: a registered asset, whose history records the answer"),
 }
 _SCHEMA_TYPES = {float: "number", int: "integer", str: "string"}
 
@@ -63,6 +65,7 @@ class BinaryParams:
     dtype: str | None
     preset: str | None
     asset: str | None
+    asset_id: str | None
 
 
 async def binary_params(request: Request) -> BinaryParams:
@@ -89,7 +92,7 @@ def media_type(request: Request) -> str:
              openapi_extra={**body_spec("WindowRequest", binary=True), "parameters": _binary_params_spec()},
              responses={200: {"model": Classification}, **_ERRORS},
              summary="Classify one window (JSON, or binary little-endian float32 samples)")
-async def classify(request: Request, served: ModelDep, settings: SettingsDep,
+async def classify(request: Request, served: ModelDep, settings: SettingsDep, store: StoreDep,
                    params: Annotated[BinaryParams, Depends(binary_params)]) -> Response:
     started = time.perf_counter()
     kind = media_type(request)
@@ -98,8 +101,10 @@ async def classify(request: Request, served: ModelDep, settings: SettingsDep,
                                                            f"{BINARY_TYPE}", "unsupported_media_type")
     body = await read_body(request, settings.max_body_bytes)
     if kind == JSON_TYPE:
-        window = await request_window(served, settings, parse_json(WindowRequest, body))
-        return json_response(answer(served, window, started))
+        req = parse_json(WindowRequest, body)
+        window = await request_window(served, settings, req, asset=await _asset(store, req, ("body",)))
+        return json_response((await recorded(store, settings, served, answers(served, [window], started),
+                                             [req.asset_id]))[0])
     for name in ("fs_hz", "channels"):
         if getattr(params, name) is None:
             raise ClientError(422, ("query", name), f"a binary body needs {name} (query parameter or header "
@@ -108,14 +113,20 @@ async def classify(request: Request, served: ModelDep, settings: SettingsDep,
         current, voltage = decode_binary(body, params.channels, params.samples, params.dtype or "float32")
     except WireError as exc:
         raise ClientError(422, ("body" if exc.field == "body" else "query", exc.field), exc.message) from None
-    asset = resolve_asset(asset_spec(params.preset, params.asset, "query"), served)
+    if params.asset_id is not None:
+        if params.preset is not None or params.asset is not None:
+            raise ClientError(422, ("query", "asset_id"), "give asset_id or preset/asset, not both")
+        asset = await stored_asset(store, params.asset_id, ("query", "asset_id"))
+    else:
+        asset = resolve_asset(asset_spec(params.preset, params.asset, "query"), served)
     window = await model_window(served, settings, current, voltage, params.fs_hz, asset, ("query",))
-    return json_response(answer(served, window, started))
+    return json_response((await recorded(store, settings, served, answers(served, [window], started),
+                                         [params.asset_id]))[0])
 
 
 @router.post("/classify/batch", response_model=None, openapi_extra=body_spec("BatchRequest", binary=False),
              responses={200: {"model": BatchAnswer}, **_ERRORS}, summary="Classify several JSON windows")
-async def classify_batch(request: Request, served: ModelDep, settings: SettingsDep) -> Response:
+async def classify_batch(request: Request, served: ModelDep, settings: SettingsDep, store: StoreDep) -> Response:
     started = time.perf_counter()
     if media_type(request) != JSON_TYPE:
         raise ClientError(415, ("header", "content-type"), f"send {JSON_TYPE}", "unsupported_media_type")
@@ -123,6 +134,17 @@ async def classify_batch(request: Request, served: ModelDep, settings: SettingsD
     if len(batch.windows) > settings.max_batch_windows:
         raise ClientError(422, ("body", "windows"), f"{len(batch.windows)} windows, the limit is "
                                                     f"{settings.max_batch_windows}")
-    windows = [await request_window(served, settings, w, ("body", "windows", k)) for k, w in enumerate(batch.windows)]
-    results = await run_in_threadpool(lambda: [answer(served, w, started) for w in windows])
-    return json_response({"results": results})
+    windows = [await request_window(served, settings, w, loc, await _asset(store, w, loc))
+               for k, w in enumerate(batch.windows) for loc in [("body", "windows", k)]]
+    results = await run_in_threadpool(answers, served, windows, started)
+    return json_response({"results": await recorded(store, settings, served, results,
+                                                    [w.asset_id for w in batch.windows])})
+
+
+async def _asset(store, req: WindowRequest, loc: tuple[str | int, ...]):
+    """A JSON window's registered asset (None: no asset_id, the request's own or the card's)."""
+    if req.asset_id is None:
+        return None
+    if req.asset is not None:
+        raise ClientError(422, (*loc, "asset_id"), "give asset_id or asset, not both")
+    return await stored_asset(store, req.asset_id, (*loc, "asset_id"))

@@ -22,6 +22,7 @@ from fastapi.responses import Response
 
 from monitor.serving import ServedModel, answer
 from monitor.wire import WireError, split_columns
+from service import metrics
 from service.deps import SettingsDep, SlotDep
 from service.errors import ClientError
 from service.oip import HEADER_LENGTH, TensorError, decode_tensors, encode_tensor, pack, split_body
@@ -109,6 +110,7 @@ async def _infer(served: ServedModel, request: Request, settings: Settings, head
     window = await model_window(served, settings, *_signals(tensors), _rate(tensors, params), _asset(params, served),
                                 ("inputs",))
     a = answer(served, window, started)
+    metrics.count_answer(a)
     classes = list(a["probabilities"])
     values = {"label": [a["label"].encode()], "status": [a["status"].encode()],
               "probabilities": np.array([a["probabilities"][c] for c in classes]),

@@ -1,0 +1,95 @@
+"""The asset and history routes' bodies (pydantic v2): what ``/v1/assets`` takes and answers."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from service.schemas import AssetData, PresetName
+
+
+class AssetPut(BaseModel):
+    """What a plant knows of a machine: a preset's name, or its nameplate + T-circuit data and tooth counts
+    (checked as :mod:`sim.params` checks them)."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [
+        {"preset": "paper", "description": "conveyor 3, north hall"}]})
+
+    preset: PresetName | None = Field(None, description="a preset's name")
+    asset: AssetData | None = Field(None, description="the machine's data")
+    description: str | None = Field(None, max_length=500, description="free text: where the machine is, what it "
+                                                                      "drives")
+
+    @model_validator(mode="after")
+    def _one(self) -> AssetPut:
+        if (self.preset is None) == (self.asset is None):
+            raise ValueError("give preset or asset, one of them")
+        return self
+
+
+class AssetOut(BaseModel):
+    id: str
+    preset: str | None
+    description: str | None
+    asset: AssetData
+    created_at: datetime
+    updated_at: datetime
+
+
+class AssetPage(BaseModel):
+    items: list[AssetOut]
+    next_after: str | None = Field(description="the next page: pass it as ?after=; null on the last page")
+
+
+class HistoryRow(BaseModel):
+    """One classified window: when (UTC), from where, what the classifier said and the operating estimates."""
+
+    id: int
+    time: datetime
+    source: str = Field(description="rest, can or replay")
+    status: str
+    regime: str
+    probabilities: dict[str, float] | None
+    reasons: list[dict[str, str]]
+    model_version: str
+    current_rms_a: float | None = Field(description="the fundamental's RMS current, A")
+    voltage_rms_v: float | None = Field(description="the measured line voltage, V RMS (null: none measured)")
+    slip: float | None
+    speed_rpm: float | None
+    evidence: dict[str, float | None] | None = Field(description="the key evidence: margins over the noise floor "
+                                                                 "in dB, supply and mesh frequency in Hz")
+
+
+class HistoryPage(BaseModel):
+    items: list[HistoryRow]
+    next_cursor: str | None = Field(description="the next page: pass it as ?cursor=; null on the last page")
+
+
+class Verdict(BaseModel):
+    regime: str = Field(description="the regime most classified windows gave (unknown: none classified)")
+    share: float | None = Field(description="its share of the classified windows")
+    windows: int = Field(description="windows looked at (the last N)")
+    regimes: dict[str, int]
+    statuses: dict[str, int]
+
+
+class RegimeChange(BaseModel):
+    time: datetime = Field(description="the first window of the current regime")
+    from_: str = Field(alias="from")
+    to: str
+
+
+class AssetSummary(AssetOut):
+    latest: HistoryRow | None
+    verdict: Verdict
+    last_regime_change: RegimeChange | None
+
+
+class SpectrumOut(BaseModel):
+    time: datetime
+    model_version: str
+    freq_hz: list[float]
+    level_db: list[float] = Field(description="mean phase power in dB re the fundamental, peak-held")
+    lines: dict = Field(description="fundamental_hz, noise_floor_db, period, and the f_s ± r f_mesh sidebands the "
+                                    "features measured (name, ratio, side, freq_hz, level_db, period)")
