@@ -36,7 +36,7 @@ class ServedModel:
 
     @property
     def version(self) -> str:
-        return str(self.card.get("version") or self.hash[:12])
+        return card_version(self.card)
 
     @property
     def hash(self) -> str:
@@ -64,6 +64,11 @@ class ServedModel:
         """The model's window of a recording (:func:`monitor.recording.model_window`: decimated to the model's
         rate when faster, cut to its length); ValueError when it cannot be made one."""
         return model_window(current_a, voltage_v, fs_hz, asset or self.asset, self.sample_rate_hz, self.window_s)
+
+
+def card_version(card: dict) -> str:
+    """The version a model's card names: its own, or its model hash's first 12 hex digits."""
+    return str(card.get("version") or str(card["model_hash"])[:12])
 
 
 def card_path(path: Path) -> Path:

@@ -40,6 +40,12 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--hop", type=float, metavar="S", help="window hop in s (0.5; EPG_CAN_HOP_S)")
     p.add_argument("--json", action="store_true", help="print JSON (one object per window live; the summary in "
                                                        "replay)")
+    p.add_argument("--store", nargs="?", const="", metavar="URL",
+                   help="record the windows of the --store-asset nodes in the store's asset history (URL: "
+                        "EPG_DATABASE_URL, else the SQLite file in EPG_DATA_DIR)")
+    p.add_argument("--store-asset", action="append", metavar="[NODE=]ID", default=[],
+                   help="node NODE's windows into registered asset ID's history (its machine data for them); "
+                        "repeatable; a bare ID for the one --asset-id")
 
 
 def _add_monitor(sub) -> None:
@@ -75,10 +81,12 @@ def _add_replay(sub) -> None:
     p.set_defaults(func=_replay)
 
 
-def _ingestion(args: argparse.Namespace, settings):
-    """The ingestion for the arguments, and the model hash for the verdict frames."""
+def _ingestion(args: argparse.Namespace, settings, source: str):
+    """The ingestion for the arguments, the model hash for the verdict frames and the history's writer (None
+    without --store; closed by the caller, which writes what it holds)."""
     from monitor.cli import model_card_only, served_model
     from monitor.ingest.ingestion import Ingestion, LocalClassifier
+    from monitor.serving import card_version
     from sim.asset import Asset
     from sim.presets import get_preset
 
@@ -99,7 +107,18 @@ def _ingestion(args: argparse.Namespace, settings):
     asset = Asset.from_preset(get_preset(args.preset)) if args.preset else Asset.from_dict(card["asset"])
     ingestion = Ingestion(classify, asset, model_fs_hz=card["sample_rate_hz"], window_s=card["window_s"],
                           hop_s=hop, nodes=set(args.asset_id) if args.asset_id else None)
-    return ingestion, card.get("model_hash", "")
+    writer = None
+    if args.store is not None or args.store_asset:
+        from monitor.ingest.recorder import parse_mapping, recorder
+
+        mapping = parse_mapping(args.store_asset, args.asset_id)
+        if not mapping:
+            raise ParameterError("--store: name the nodes to record with --store-asset NODE=ID")
+        ingestion.on_result, ingestion.assets = recorder(args.store or None, mapping, source=source,
+                                                         window_s=card["window_s"], model_version=card_version(card),
+                                                         stats=ingestion.stats)
+        writer = ingestion.on_result.writer
+    return ingestion, card.get("model_hash", ""), writer
 
 
 def line(result: dict) -> str:
@@ -126,12 +145,16 @@ def _replay(args: argparse.Namespace) -> int:
     skip = settings.skip_s if args.skip is None else args.skip
     if not skip > 0:
         raise ParameterError(f"--skip must be positive, got {skip}")
-    ingestion, _ = _ingestion(args, settings)
+    ingestion, _, writer = _ingestion(args, settings, "replay")
     speed = 1.0 if args.realtime else args.speed
     try:
         s = replay(args.log, ingestion, speed=speed, skip_s=skip)
     except ValueError as exc:
         raise ParameterError(str(exc)) from None
+    finally:
+        if writer is not None:
+            writer.close()
+    s = {**s, **ingestion.stats.snapshot()}  # the store's counts, written by now
     if args.json:
         print(json.dumps(s, indent=1, default=float))
         return 0
@@ -164,7 +187,7 @@ def _monitor(args: argparse.Namespace) -> int:
         if args.stats < 0:
             raise ParameterError(f"--stats must be 0 or more seconds, got {args.stats}")
         settings = settings.model_copy(update={"stats_every_s": args.stats})
-    ingestion, model_hash = _ingestion(args, settings)
+    ingestion, model_hash, writer = _ingestion(args, settings, "can")
     if hasattr(ingestion.classify, "warm_up"):
         ingestion.classify.warm_up(ingestion.asset)
     kwargs = {k: v for k, v in (("bitrate", args.bitrate), ("data_bitrate", args.data_bitrate)) if v}
@@ -184,6 +207,8 @@ def _monitor(args: argparse.Namespace) -> int:
         monitor.run()
     finally:
         interrupted.restore()
+        if writer is not None:
+            writer.close()
         print(f"stats: {ingestion.stats.line()}", file=sys.stderr, flush=True)
     if interrupted.signalled:
         raise KeyboardInterrupt  # the face's exit 130, after the clean stop

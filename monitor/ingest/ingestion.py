@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import can
 import numpy as np
 
-from monitor.classifier import classify_window
+from monitor.classifier import Prediction, classify_window
 from monitor.ingest.codec import (
     CHANNEL_SETS,
     METER_MESSAGES,
@@ -40,6 +40,15 @@ Classify = Callable[[Window], dict]
 BATCH_FRAMES = 1024
 
 
+class PredictionDict(dict):
+    """:meth:`Prediction.to_dict` that keeps the prediction it came from (its spectrum and speed estimate, which
+    the asset history records: :mod:`monitor.ingest.recorder`)."""
+
+    def __init__(self, prediction: Prediction) -> None:
+        super().__init__(prediction.to_dict())
+        self.prediction = prediction
+
+
 class LocalClassifier:
     """In-process classification, as ``epg classify`` does it: the served model's window of the stream
     (:meth:`monitor.serving.ServedModel.window`), then :func:`monitor.classifier.classify_window`."""
@@ -47,9 +56,9 @@ class LocalClassifier:
     def __init__(self, served: ServedModel) -> None:
         self.served = served
 
-    def __call__(self, window: Window) -> dict:
+    def __call__(self, window: Window) -> PredictionDict:
         w = self.served.window(window.current_a, window.voltage_v, window.fs_hz, window.asset)
-        return classify_window(self.served.model, w).to_dict()
+        return PredictionDict(classify_window(self.served.model, w))
 
     def warm_up(self, asset: Asset) -> None:
         """Classify one synthetic window (a clean three-phase current at the supply frequency), so that the lazy
@@ -72,15 +81,16 @@ class _Route:
 class Ingestion:
     """Frames in (:meth:`feed`, in batches, in arrival order), window results out (dicts, also to ``on_result``).
 
-    ``asset``: the machine data every window carries; ``nodes``: the asset node ids to ingest (None: all);
+    ``asset``: the machine data every window carries, but those of the nodes in ``assets`` (node → machine: a
+    registered asset's); ``nodes``: the asset node ids to ingest (None: all);
     ``window_s``/``hop_s``: window length and hop (s) at ``model_fs_hz``, the model's rate."""
 
     def __init__(self, classify: Classify, asset: Asset, *, model_fs_hz: float, window_s: float, hop_s: float,
                  nodes: set[int] | None = None, stats: IngestStats | None = None,
-                 on_result: Callable[[dict], None] | None = None) -> None:
+                 on_result: Callable[[dict], None] | None = None, assets: dict[int, Asset] | None = None) -> None:
         if not hop_s > 0:
             raise ValueError(f"the hop must be positive, got {hop_s} s")
-        self.classify, self.asset, self.nodes = classify, asset, nodes
+        self.classify, self.asset, self.nodes, self.assets = classify, asset, nodes, dict(assets or {})
         self.model_fs_hz, self.window_s, self.hop_s = model_fs_hz, window_s, hop_s
         self.stats = stats or IngestStats()
         self.on_result = on_result
@@ -226,7 +236,8 @@ class Ingestion:
             status, label = "window_refused", None
         else:
             try:
-                p = self.classify(Window(cut.current_a, cut.voltage_v, cut.fs_hz, self.asset))
+                p = self.classify(Window(cut.current_a, cut.voltage_v, cut.fs_hz,
+                                         self.assets.get(cut.node, self.asset)))
                 result["prediction"] = p
                 status, label = p["status"], p["label"]
             except Exception as exc:  # noqa: BLE001 — a classifier's failure is one window's, never the monitor's

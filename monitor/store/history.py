@@ -90,11 +90,12 @@ class Observation:
                    evidence=key_evidence(p.evidence), spectrum=spectrum_of(p))
 
     @classmethod
-    def of_answer(cls, a: dict, *, time: datetime, source: str, model_version: str | None = None) -> Observation:
+    def of_answer(cls, a: dict, *, time: datetime, source: str, model_version: str) -> Observation:
         """From an answer without its analysis (:func:`monitor.serving.answer`'s dict from a service): the
-        estimates its evidence carries (none for a refused or implausible window), no voltage, no spectrum."""
+        estimates its evidence carries (none for a refused or implausible window), no voltage, no spectrum; the
+        version the answer names (else ``model_version``)."""
         evidence = a.get("evidence") or {}
-        version = model_version or (a.get("model") or {}).get("version") or "unknown"
+        version = (a.get("model") or {}).get("version") or model_version
         return cls(time, _source(source), a["status"], a["label"], a.get("probabilities"), _reasons(a), version,
                    current_rms_a=evidence.get("current_rms_a"), slip=evidence.get("slip"),
                    speed_rpm=evidence.get("speed_rpm"), evidence=key_evidence(evidence))

@@ -112,12 +112,12 @@ def test_an_answer_from_a_service_is_recorded_from_its_evidence(prediction):
     served, p = prediction
     from monitor.serving import answer_of
 
-    o = Observation.of_answer(answer_of(served, p, 0.0), time=T0, source="can")
+    o = Observation.of_answer(answer_of(served, p, 0.0), time=T0, source="can", model_version="fallback")
     assert (o.current_rms_a, o.slip, o.voltage_rms_v, o.spectrum) == (p.evidence["current_rms_a"],
                                                                       p.evidence["slip"], None, None)
     assert o.model_version == served.version
     with pytest.raises(ValueError, match="source"):
-        Observation.of_answer(answer_of(served, p, 0.0), time=T0, source="mqtt")
+        Observation.of_answer(answer_of(served, p, 0.0), time=T0, source="mqtt", model_version="v")
 
 
 def test_history_pages_by_time_range_and_cursor(sessions):
