@@ -14,7 +14,9 @@ def add_commands(sub) -> None:
     actions = p.add_subparsers(dest="action", required=True, metavar="ACTION")
     for name, text in (("upgrade", "move the schema to the newest revision (creates the store)"),
                        ("current", "print the store's schema revision and the newest this code knows"),
-                       ("downgrade", "move the schema back to REVISION (base: drop everything)")):
+                       ("downgrade", "move the schema back to REVISION (base: drop everything)"),
+                       ("prune", "apply the history's retention to every asset (EPG_HISTORY_MAX_AGE_DAYS, "
+                                 "EPG_HISTORY_MAX_WINDOWS; writes apply it to the asset written)")):
         a = actions.add_parser(name, help=text, description=text)
         a.add_argument("--url", help="SQLAlchemy URL (EPG_DATABASE_URL)")
         a.add_argument("--data-dir", help="folder of the SQLite store (EPG_DATA_DIR, ./data)")
@@ -32,7 +34,8 @@ def _db(args: argparse.Namespace) -> int:
     from sim.params import ParameterError
 
     overrides = {k: v for k, v in (("database_url", args.url), ("data_dir", args.data_dir)) if v is not None}
-    url = load_settings(StoreSettings, "EPG_", **overrides).store_url
+    settings = load_settings(StoreSettings, "EPG_", **overrides)
+    url = settings.store_url
     try:
         engine = db.engine_for(url)
     except sqlalchemy.exc.ArgumentError as exc:
@@ -42,10 +45,18 @@ def _db(args: argparse.Namespace) -> int:
             db.upgrade(engine)
         elif args.action == "downgrade":
             db.downgrade(engine, args.revision)
+        elif args.action == "prune":
+            from monitor.store.history import Retention, prune_all
+
+            db.check_current(engine)
+            with db.sessions(engine).begin() as session:
+                print(f"{prune_all(session, Retention.of(settings))} classifications past the retention deleted")
         print(f"{engine.url.render_as_string(hide_password=True)}: revision {db.revision_of(engine) or 'none'} "
               f"(newest {db.head_revision()})")
     except sqlalchemy.exc.OperationalError as exc:
         raise ParameterError(f"store {engine.url.render_as_string(hide_password=True)}: {exc.orig}") from None
+    except db.SchemaOutOfDate as exc:
+        raise ParameterError(str(exc)) from None
     finally:
         engine.dispose()
     return 0

@@ -34,7 +34,7 @@ from monitor.classifier import Prediction
 from monitor.features import line_of_name
 from monitor.store.db import utc_now
 from monitor.store.settings import StoreSettings
-from monitor.store.tables import ClassificationRow, SpectrumRow
+from monitor.store.tables import AssetRow, ClassificationRow, SpectrumRow
 
 log = logging.getLogger(__name__)
 
@@ -203,6 +203,11 @@ def prune(session: Session, asset_id: str, retention: Retention, now: datetime |
             deleted += session.execute(sa.delete(rows).where(
                 rows.asset_id == asset_id, sa.or_(rows.time < t, sa.and_(rows.time == t, rows.id < i)))).rowcount
     return deleted
+
+
+def prune_all(session: Session, retention: Retention, now: datetime | None = None) -> int:
+    """:func:`prune` every asset (``epg db prune``: the age limit for assets that no longer write)."""
+    return sum(prune(session, asset_id, retention, now) for asset_id in session.scalars(sa.select(AssetRow.id)))
 
 
 # Reading -----------------------------------------------------------------------------------------------------

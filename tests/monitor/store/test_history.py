@@ -205,3 +205,17 @@ def test_the_writer_counts_a_failing_store_retries_and_writes_everything_once_it
     assert counts["store_written"] == 5 and counts["store_dropped"] == 1
     with sessions() as s:
         assert len(history.history(s, "pump-1")[0]) == 5
+
+
+def test_prune_all_applies_the_age_limit_to_assets_that_no_longer_write(sessions):
+    _register(sessions)
+    _register(sessions, "fan-2")
+    now = datetime.now(UTC)
+    with sessions.begin() as s:
+        history.record(s, "pump-1", [_obs(now - timedelta(days=10)), _obs(now)], NO_LIMIT)
+        history.record(s, "fan-2", [_obs(now - timedelta(days=10 + k)) for k in range(3)], NO_LIMIT)
+    with sessions.begin() as s:
+        assert history.prune_all(s, Retention(max_age_days=5)) == 4
+    with sessions() as s:
+        assert [r.time for r in history.history(s, "pump-1")[0]] == [now]
+        assert history.history(s, "fan-2")[0] == []
