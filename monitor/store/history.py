@@ -233,8 +233,8 @@ def decode_cursor(text: str) -> tuple[datetime, int]:
         position = datetime.fromisoformat(time), int(ident)
     except (ValueError, UnicodeDecodeError) as exc:
         raise ValueError(f"not a cursor this service gave: {exc}") from None
-    if position[0].tzinfo is None:
-        raise ValueError("not a cursor this service gave: no time zone")
+    if position[0].tzinfo is None or not 0 < position[1] < 2**63:
+        raise ValueError("not a cursor this service gave")
     return position
 
 

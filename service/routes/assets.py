@@ -100,9 +100,14 @@ async def delete_asset(asset_id: AssetId, store: StoreDep) -> Response:
     return Response(status_code=204)
 
 
-def _utc(t: datetime | None) -> datetime | None:
-    """A query's time: one without a zone is read as UTC."""
-    return t if t is None or t.tzinfo is not None else t.replace(tzinfo=UTC)
+def _utc(t: datetime | None, name: str) -> datetime | None:
+    """A query's time in UTC: one without a zone is read as UTC; 422 for one UTC cannot hold (year 1 at +01:00)."""
+    if t is None:
+        return None
+    try:
+        return t.replace(tzinfo=UTC) if t.tzinfo is None else t.astimezone(UTC)
+    except OverflowError:
+        raise ClientError(422, ("query", name), f"{t.isoformat()} is out of range in UTC") from None
 
 
 @router.get("/{asset_id}/history", response_model=HistoryPage,
@@ -119,7 +124,7 @@ async def get_history(request: Request, asset_id: AssetId, store: StoreDep,
                       format: Annotated[Literal["json", "csv"] | None, Query(
                           description="csv (or Accept: text/csv): every row of the range as CSV, streamed")] = None
                       ) -> Response:
-    start, end = _utc(start), _utc(end)
+    start, end = _utc(start, "from"), _utc(end, "to")
     after = None
     if cursor is not None:
         try:
