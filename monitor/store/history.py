@@ -23,7 +23,7 @@ import queue
 import threading
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timedelta
 
 import numpy as np
@@ -82,7 +82,8 @@ class Observation:
         """From the classifier's prediction and its analysis."""
         speed, spec = p.speed, p.spectrum
         measured_voltage = spec is not None and spec.voltage_phasors is not None
-        return cls(time, _source(source), p.status, p.label, p.probabilities, _reasons(p.to_dict()), model_version,
+        reasons = [{"code": r.code, "message": r.message} for r in p.reasons]
+        return cls(time, _source(source), p.status, p.label, p.probabilities, reasons, model_version,
                    current_rms_a=None if spec is None else _finite(spec.fundamental_rms_a),
                    voltage_rms_v=_finite(speed.voltage_v) if speed is not None and measured_voltage else None,
                    slip=None if speed is None else _finite(speed.slip),
@@ -107,8 +108,8 @@ def _source(source: str) -> str:
     return source
 
 
-def _reasons(d: dict) -> list[dict]:
-    return [{"code": r["code"], "message": r["message"]} for r in d.get("reasons", ())]
+def _reasons(answer: dict) -> list[dict]:
+    return [{"code": r["code"], "message": r["message"]} for r in answer.get("reasons", ())]
 
 
 def _finite(x: float) -> float | None:
@@ -174,17 +175,20 @@ def record(session: Session, asset_id: str, observations: Sequence[Observation],
         evidence=o.evidence) for o in observations])
     with_spectrum = [o for o in observations if o.spectrum is not None]
     if with_spectrum:
-        newest = max(with_spectrum, key=lambda o: o.time)
-        row = session.get(SpectrumRow, asset_id)
-        s = newest.spectrum
-        if row is None:
-            session.add(SpectrumRow(asset_id=asset_id, time=newest.time, model_version=newest.model_version,
-                                    freq_hz=s.freq_hz, level_db=s.level_db, lines=s.lines))
-        elif row.time <= newest.time:
-            row.time, row.model_version = newest.time, newest.model_version
-            row.freq_hz, row.level_db, row.lines = s.freq_hz, s.level_db, s.lines
+        put_spectrum(session, asset_id, max(with_spectrum, key=lambda o: o.time))
     session.flush()
     prune(session, asset_id, retention)
+
+
+def put_spectrum(session: Session, asset_id: str, o: Observation) -> None:
+    """``o``'s spectrum as the asset's, unless the stored one is newer."""
+    row, s = session.get(SpectrumRow, asset_id), o.spectrum
+    if row is None:
+        session.add(SpectrumRow(asset_id=asset_id, time=o.time, model_version=o.model_version, freq_hz=s.freq_hz,
+                                level_db=s.level_db, lines=s.lines))
+    elif row.time <= o.time:
+        row.time, row.model_version = o.time, o.model_version
+        row.freq_hz, row.level_db, row.lines = s.freq_hz, s.level_db, s.lines
 
 
 def prune(session: Session, asset_id: str, retention: Retention, now: datetime | None = None) -> int:
@@ -316,25 +320,37 @@ def _last_change(session: Session, asset_id: str) -> dict | None:
 class HistoryWriter:
     """Observations from the bus loop written by a thread of its own, in batches (one transaction each): the loop
     only queues. A store error is logged and counted, the batch kept and retried with back-off (1 s doubling to
-    30 s); past ``max_queued`` waiting observations new ones are dropped and counted. ``count(event, n)``
-    receives ``store_written``, ``store_errors``, ``store_dropped``."""
+    30 s); past ``max_queued`` waiting observations new ones are dropped and counted. Only the newest spectrum
+    per asset is held (the store keeps no other), so a queue of a failing store's windows costs their rows, not
+    ~100 kB of spectrum each. ``count(event, n)`` receives ``store_written``, ``store_errors``,
+    ``store_dropped``."""
 
     def __init__(self, sessions: sessionmaker[Session], retention: Retention, *, count: Callable[[str, int], None],
                  max_queued: int = 10_000, batch: int = 256):
         self.sessions, self.retention, self.count, self.batch = sessions, retention, count, batch
         self._queue: queue.Queue[tuple[str, Observation]] = queue.Queue(maxsize=max_queued)
+        self._spectra: dict[str, Observation] = {}  # asset → the newest observation with a spectrum, unwritten
+        self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="epg-history-writer", daemon=True)
         self._thread.start()
 
     def put(self, asset_id: str, observation: Observation) -> bool:
         """Queue one observation; False (counted ``store_dropped``) when the queue is full."""
+        if observation.spectrum is not None:  # held first: the batch that takes the row finds its spectrum
+            self._hold_spectrum(asset_id, observation)
         try:
-            self._queue.put_nowait((asset_id, observation))
-            return True
+            self._queue.put_nowait((asset_id, replace(observation, spectrum=None)))
         except queue.Full:
             self.count("store_dropped", 1)
             return False
+        return True
+
+    def _hold_spectrum(self, asset_id: str, o: Observation) -> None:
+        with self._lock:
+            held = self._spectra.get(asset_id)
+            if held is None or held.time <= o.time:
+                self._spectra[asset_id] = o
 
     def close(self, timeout_s: float = 30.0) -> None:
         """Write what is queued (one last attempt for a failing store) and stop the thread."""
@@ -379,14 +395,20 @@ class HistoryWriter:
         for asset_id, o in items:
             by_asset.setdefault(asset_id, []).append(o)
         for asset_id, observations in by_asset.items():
+            with self._lock:
+                spectrum = self._spectra.pop(asset_id, None)
             try:
                 with self.sessions.begin() as session:
                     record(session, asset_id, observations, self.retention)
+                    if spectrum is not None:
+                        put_spectrum(session, asset_id, spectrum)
             except sa.exc.IntegrityError as exc:
                 self.count("store_errors", 1)
                 self.count("store_dropped", len(observations))
                 log.warning("history: asset %s refused %d observations: %s", asset_id, len(observations), exc.orig)
             except sa.exc.SQLAlchemyError as exc:
+                if spectrum is not None:
+                    self._hold_spectrum(asset_id, spectrum)
                 self.count("store_errors", 1)
                 log.warning("history: writing %d observations of asset %s failed: %s", len(observations), asset_id,
                             exc)

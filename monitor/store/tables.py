@@ -20,7 +20,8 @@ MODEL_STATES = ("registered", "archived")
 
 
 class AssetRow(Base):
-    """A machine a plant registered: its ``sim.asset.Asset.to_dict()`` (preset or nameplate + T-circuit + teeth)."""
+    """A machine a plant registered: ``spec`` is ``{"asset": sim.asset.Asset.to_dict(), "preset": name or None,
+    "description": text or None}`` (:func:`monitor.store.assets.spec_of`)."""
 
     __tablename__ = "assets"
     id: Mapped[str] = mapped_column(sa.String(64), primary_key=True)
