@@ -181,14 +181,16 @@ def record(session: Session, asset_id: str, observations: Sequence[Observation],
 
 
 def put_spectrum(session: Session, asset_id: str, o: Observation) -> None:
-    """``o``'s spectrum as the asset's, unless the stored one is newer."""
-    row, s = session.get(SpectrumRow, asset_id), o.spectrum
-    if row is None:
-        session.add(SpectrumRow(asset_id=asset_id, time=o.time, model_version=o.model_version, freq_hz=s.freq_hz,
-                                level_db=s.level_db, lines=s.lines))
-    elif row.time <= o.time:
-        row.time, row.model_version = o.time, o.model_version
-        row.freq_hz, row.level_db, row.lines = s.freq_hz, s.level_db, s.lines
+    """``o``'s spectrum as the asset's, unless the stored one is newer: one UPDATE (the stored arrays are never
+    read back), an INSERT for the asset's first."""
+    s = o.spectrum
+    values = {"time": o.time, "model_version": o.model_version, "freq_hz": s.freq_hz, "level_db": s.level_db,
+              "lines": s.lines}
+    updated = session.execute(sa.update(SpectrumRow).where(SpectrumRow.asset_id == asset_id,
+                                                           SpectrumRow.time <= o.time).values(**values),
+                              execution_options={"synchronize_session": False}).rowcount
+    if not updated and session.scalar(sa.select(SpectrumRow.time).where(SpectrumRow.asset_id == asset_id)) is None:
+        session.add(SpectrumRow(asset_id=asset_id, **values))
 
 
 def prune(session: Session, asset_id: str, retention: Retention, now: datetime | None = None) -> int:

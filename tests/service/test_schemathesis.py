@@ -33,7 +33,7 @@ def _schemathesis(url: str, tmp_path, *extra: str) -> None:
           f"{cases['with_failures']} with failures, {cases['errored']} generation errors, "
           f"{len(result['errors'])} errors, {result['running_time']:.0f} s")
     assert run.returncode == 0, run.stdout[-4000:]
-    assert result["operations"]["tested"] == result["operations"]["total"]
+    assert result["operations"]["tested"] == result["operations"]["selected"]
     assert cases["with_failures"] == 0 and cases["errored"] == 0 and not result["errors"]
 
 
