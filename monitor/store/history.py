@@ -186,9 +186,9 @@ def put_spectrum(session: Session, asset_id: str, o: Observation) -> None:
     s = o.spectrum
     values = {"time": o.time, "model_version": o.model_version, "freq_hz": s.freq_hz, "level_db": s.level_db,
               "lines": s.lines}
-    updated = session.execute(sa.update(SpectrumRow).where(SpectrumRow.asset_id == asset_id,
-                                                           SpectrumRow.time <= o.time).values(**values),
-                              execution_options={"synchronize_session": False}).rowcount
+    table = SpectrumRow.__table__  # Core: the ORM's UPDATE builds a statement around the arrays, ~30x slower
+    updated = session.execute(table.update().where(table.c.asset_id == asset_id, table.c.time <= o.time),
+                              values).rowcount
     if not updated and session.scalar(sa.select(SpectrumRow.time).where(SpectrumRow.asset_id == asset_id)) is None:
         session.add(SpectrumRow(asset_id=asset_id, **values))
 
