@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.pipeline import Pipeline
 
-from monitor.classifier import classify_window, load_model
+from monitor.classifier import Prediction, classify_window, load_model
 from monitor.model_card import read_card
 from monitor.recording import model_window
 from monitor.window import Window
@@ -36,7 +36,7 @@ class ServedModel:
 
     @property
     def version(self) -> str:
-        return str(self.card.get("version") or self.hash[:12])
+        return card_version(self.card)
 
     @property
     def hash(self) -> str:
@@ -66,6 +66,11 @@ class ServedModel:
         return model_window(current_a, voltage_v, fs_hz, asset or self.asset, self.sample_rate_hz, self.window_s)
 
 
+def card_version(card: dict) -> str:
+    """The version a model's card names: its own, or its model hash's first 12 hex digits."""
+    return str(card.get("version") or str(card["model_hash"])[:12])
+
+
 def card_path(path: Path) -> Path:
     """The card beside a model file."""
     return Path(path).with_suffix(".card.json")
@@ -87,7 +92,11 @@ def load_served(path: Path) -> ServedModel:
 def answer(served: ServedModel, window: Window, started_s: float) -> dict:
     """The answer for one window: the prediction's dict, ``evidence``, ``model`` and ``latency_ms`` (since
     ``started_s``, a :func:`time.perf_counter` reading taken when the request arrived)."""
-    p = classify_window(served.model, window)
+    return answer_of(served, classify_window(served.model, window), started_s)
+
+
+def answer_of(served: ServedModel, p: Prediction, started_s: float) -> dict:
+    """:func:`answer` of a prediction already made (a caller that also records it in an asset's history)."""
     return {**p.to_dict(), "evidence": p.evidence, "model": served.info,
             "latency_ms": (time.perf_counter() - started_s) * 1e3}
 
