@@ -44,6 +44,11 @@ fi
 # into the RUN steps only
 ca=(); host_ca=/etc/ssl/certs/ca-certificates.crt
 [[ ! -f $host_ca ]] || ca=(--volume "$host_ca:/run/host-ca.crt:ro" --build-arg PIP_CERT=/run/host-ca.crt)
+previous=$(podman image inspect --format '{{.Id}}' "$IMAGE" 2>/dev/null || true)
 t0=$SECONDS
 podman build --format docker --network=host --build-arg "BASE=$BASE" "${ca[@]}" -f docker/Dockerfile -t "$IMAGE" .
 say "image $IMAGE built in $((SECONDS - t0)) s, $(podman image inspect --format '{{.Size}}' "$IMAGE") bytes"
+# the image this build replaced, untagged now: removed unless a container or a later build still uses it
+if [[ -n $previous && $previous != "$(podman image inspect --format '{{.Id}}' "$IMAGE")" ]]; then
+    podman rmi "$previous" >/dev/null 2>&1 || true
+fi

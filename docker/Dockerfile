@@ -36,8 +36,9 @@ RUN apt-get update && apt-get install -y --no-install-recommends libgomp1 \
 RUN useradd --uid 10001 --user-group --no-create-home --home-dir /var/lib/epg --shell /usr/sbin/nologin epg \
     && install -d -o epg -g epg /var/lib/epg /var/cache/epg/numba /var/cache/epg/matplotlib
 COPY --from=builder /opt/epg /opt/epg
-RUN --mount=type=bind,from=builder,source=/wheels,target=/wheels \
-    /opt/epg/bin/pip install --no-deps --no-index --disable-pip-version-check /wheels/*.whl \
+# COPY, not a bind mount: a RUN's cache key does not see a mounted file change, a COPY's does
+COPY --from=builder /wheels /wheels
+RUN /opt/epg/bin/pip install --no-deps --no-index --disable-pip-version-check /wheels/*.whl \
     && /opt/epg/bin/epg --help > /dev/null
 # NUMBA_CACHE_DIR: the installed package's own folders are read-only to the user, so numba's compiled kernels
 # live here, writable (a host with another CPU recompiles into it); MPLCONFIGDIR: matplotlib's cache likewise

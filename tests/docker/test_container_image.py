@@ -13,6 +13,7 @@ import os
 import shutil
 import socket
 import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -31,6 +32,18 @@ WINDOWS = ROOT / "tests/monitor/data/default_model_windows.npz"
 EXPECTED = ROOT / "tests/monitor/data/default_model_expected.json"
 CLASSIFIED = "damping_0.16_wear_15um"  # a window the model classifies (the other one it abstains on)
 NUMBA_CACHE_DIR = "/var/cache/epg/numba"  # docker/Dockerfile's
+#: a digest of the project's packages as installed under ROOT_DIR (default: this interpreter's site-packages)
+PACKAGES_DIGEST = """
+import hashlib, pathlib, sys, sysconfig
+root = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else sysconfig.get_paths()["purelib"])
+h = hashlib.sha256()
+for package in ("epg", "service", "monitor", "sim"):
+    for f in sorted((root / package).rglob("*")):
+        if f.is_file() and "__pycache__" not in f.parts:
+            h.update(f.relative_to(root).as_posix().encode())
+            h.update(f.read_bytes())
+print(h.hexdigest())
+"""
 
 pytestmark = [pytest.mark.system, pytest.mark.slow]
 
@@ -116,6 +129,14 @@ def test_the_image_keeps_its_healthcheck_and_runs_as_a_user(image, container):
     uid = podman("exec", name, "id", "-u").stdout.strip()
     assert uid != "0"
     assert podman("exec", name, "test", "-w", NUMBA_CACHE_DIR, check=False).returncode == 0
+
+
+def test_the_image_holds_this_checkouts_code(container):
+    name, _ = container
+    here = subprocess.run([sys.executable, "-c", PACKAGES_DIGEST, str(ROOT)], capture_output=True, text=True,
+                          check=True).stdout
+    there = podman("exec", name, "python3", "-c", PACKAGES_DIGEST).stdout
+    assert there == here, "the image was built from other code: rebuild it (bash .ci/podman.sh)"
 
 
 def test_a_committed_window_gets_the_shipped_models_regime_without_compiling(container):
