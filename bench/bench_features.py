@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as the target says
 
@@ -24,15 +25,18 @@ from sim.sensor import SensorModel  # noqa: E402
 from sim.simulate import SolverOptions, simulate  # noqa: E402
 
 
-def interleaved(cases: dict, repeats: int = 300) -> dict[str, np.ndarray]:
+def interleaved(cases: dict, repeats: int = 300, before: Callable[[], object] | None = None) -> dict[str, np.ndarray]:
     """Wall times (s) of every case, the cases taking turns (so a drift of the machine's speed hits them all
-    alike), after 10 warm-up calls each."""
+    alike), after 10 warm-up calls each; ``before``, if given, runs untimed ahead of every timed call (a
+    window's analysis, say, to leave the caches as serving finds them)."""
     for fn in cases.values():
         for _ in range(10):
             fn()
     out = {label: np.empty(repeats) for label in cases}
     for i in range(repeats):
         for label, fn in cases.items():
+            if before is not None:
+                before()
             t0 = time.perf_counter()
             fn()
             out[label][i] = time.perf_counter() - t0
