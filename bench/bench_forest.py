@@ -6,8 +6,9 @@ windows (paper preset, wear 15 µm; damping 0.05: chaotic, 0.16: period 2). The 
 serving runs both models, goes through the regime model's and the period model's trees three ways, timed
 interleaved in one run: ``FlatForest.predict`` (what serving uses), ``Booster.predict`` on one thread
 (LightGBM's single-row path) and ``LGBMClassifier.predict_proba`` (what the pipeline would call without
-``monitor/forest.py``). Twice: back to back (warm caches), and each call right after a window's analysis
-(``WindowFeatures.transform``, untimed), which is how serving meets the trees. The probabilities of the three
+``monitor/forest.py``). Twice: with no analysis between the calls (the paths still take turns, so one's
+working set may evict another's), and each call right after a window's analysis (``WindowFeatures.transform``,
+untimed), which is how serving meets the trees. The probabilities of the three
 are compared on both rows.
 """
 
@@ -64,17 +65,18 @@ def main(model_path: Path) -> None:
             print(f"  max |p_forest - p| against {label}: {np.max(np.abs(p[FOREST] - p[label])):.3g} "
                   f"(rows of a chaotic and a period-2 window)")
     row, w = rows[1:], windows[1]  # the period-2 window: serving runs both models on it
-    for setting, before in (("back to back (warm)", None),
+    for setting, before in (("no analysis between the calls", None),
                             ("each call after a window's analysis", lambda: features.transform([w]))):
         cases = {f"{name}: {label}": fn for name, est in estimators.items() for label, fn in _paths(est, row).items()}
         times = interleaved(cases, before=before)
         print(f"\n{setting}, one row, {len(next(iter(times.values())))} calls each, interleaved:")
         for name in estimators:
-            ref = np.median(times[f"{name}: {FOREST}"])
+            ref = times[f"{name}: {FOREST}"]
             for label in PATHS:
                 t = times[f"{name}: {label}"]
                 print(f"  {name:6s} {label:34s}: median {np.median(t) * 1e6:7.1f} us, best {np.min(t) * 1e6:7.1f} us "
-                      f"({np.median(t) / ref:.2f} x the forest)")
+                      f"(the forest's x {np.median(t) / np.median(ref):.2f} by medians, x {t.min() / ref.min():.2f} "
+                      "by bests)")
 
 
 if __name__ == "__main__":

@@ -221,10 +221,10 @@ def _gated(X: np.ndarray) -> np.ndarray:
 
 def _proba(estimator: BaseEstimator, X: np.ndarray) -> np.ndarray:
     """Class probabilities (columns ``estimator.classes_``). A fitted LightGBM model answers through its trees
-    as flat arrays (:mod:`monitor.forest`: the same numbers as its ``predict_proba``, a third of the time of
-    LightGBM's own single-row path after a window's analysis, without its ~1 ms of parameter and input checks
-    per call, on one thread); one it does not cover, through its booster on one thread (OpenMP threads for one
-    window cost 5 ms on a loaded 2-core machine, against 0.15 ms)."""
+    as flat arrays (:mod:`monitor.forest`: the same numbers as its ``predict_proba``, an eighth of the time of
+    LightGBM's own single-row path after a window's analysis, without the wrapper's ~1 ms of parameter and input
+    checks per call, on one thread; ``bench/bench_forest.py``); one it does not cover, through its booster on
+    one thread (OpenMP threads for one window cost 5 ms on a loaded 2-core machine, against 0.15 ms)."""
     booster = getattr(estimator, "booster_", None)
     if booster is None:
         return estimator.predict_proba(X)

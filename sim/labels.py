@@ -49,9 +49,10 @@ class LabelOptions:
 
     The twin's separation (``perturbation``, in the solver's scaled units: 1e-4 is 1 nm of mesh deflection)
     must stand well above the solver's noise at the dead-zone kinks, which differs between the two
-    trajectories' step sequences: measured on a stable period-2 point (ζ 0.15, wear 15 µm, 500 returns) the
-    exponent read +1.53 at (1e-6, rtol 1e-8), +0.42 at (1e-5, 1e-8), −0.011 at (1e-5 … 1e-3, rtol 1e-10); on a
-    chaotic point (20 A) 0.353–0.355 for 1e-5 … 1e-3 at rtol 1e-10 — linear, and noise-free.
+    trajectories' step sequences: measured on a stable period-2 point (ζ 0.15, wear 15 µm, 2000 returns) the
+    exponent read +1.53 at (1e-6, rtol 1e-8), +0.40 at (1e-5, 1e-8), −0.0062 … −0.0067 at (1e-5 … 1e-3, rtol
+    1e-10); on a chaotic point (20 A) +0.384 … +0.387 for 1e-5 … 1e-3 at rtol 1e-10 — linear, and noise-free
+    (``python3 bench/lyapunov_separation.py``, which gives the whole grid).
     """
 
     transient_s: float = 0.5
