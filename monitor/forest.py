@@ -2,7 +2,7 @@
 
 Serving predicts one row right after a window's analysis has swept the caches. LightGBM keeps every tree in
 heap objects of its own, and its single-row path (``Booster.predict``, one thread) then took 280–450 µs (best
-of 300) for the 300 trees of the regime model, its sklearn wrapper's ``predict_proba`` 1.2–1.7 ms; the same
+of 300) for the 300 trees of the regime model, its sklearn wrapper's ``predict_proba`` 1.1–1.7 ms; the same
 trees as a few contiguous arrays take 46–48 µs (``python3 bench/bench_forest.py``, three runs at load 10–20).
 lleaves, the compiler made for this, needs llvmlite's removed PassManagerBuilder, and treelite's GTIL was
 slower than LightGBM (measured).
