@@ -35,6 +35,7 @@ from sim.simulate import (
     state_scales,
     tolerances,
 )
+from sim.tangent import exponent, record_tangent, section_map_lyapunov_tangent
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,10 @@ class LabelOptions:
     trajectories' step sequences: measured on a stable period-2 point (ζ 0.15, wear 15 µm, 500 returns) the
     exponent read +1.53 at (1e-6, rtol 1e-8), +0.42 at (1e-5, 1e-8), −0.011 at (1e-5 … 1e-3, rtol 1e-10); on a
     chaotic point (20 A) 0.353–0.355 for 1e-5 … 1e-3 at rtol 1e-10 — linear, and noise-free.
+
+    ``lyapunov_method`` "tangent" (the default) carries the tangent on the labelling run itself, at the run's
+    tolerance, over its first ``lyapunov_returns`` returns (:mod:`sim.tangent`); "twin" runs the twin
+    trajectories above from the record's last section state (``perturbation``, ``lyapunov_rtol``).
     """
 
     transient_s: float = 0.5
@@ -62,6 +67,7 @@ class LabelOptions:
     lyapunov_rtol: float = 1e-10
     tolerance_bc: float = 1e-3
     max_extensions: int = 2
+    lyapunov_method: str = "tangent"
 
     def __post_init__(self) -> None:
         if self.transient_s < 0 or self.transient_mesh_periods < 0:
@@ -72,10 +78,16 @@ class LabelOptions:
             raise ParameterError(f"LabelOptions.section_points = {self.section_points} must be >= {MIN_POINTS}")
         if self.lyapunov_returns != 0 and self.lyapunov_returns < 10:
             raise ParameterError(f"LabelOptions.lyapunov_returns = {self.lyapunov_returns} must be 0 or >= 10")
+        if self.lyapunov_method not in LYAPUNOV_METHODS:
+            raise ParameterError(f"LabelOptions.lyapunov_method = {self.lyapunov_method!r} must be one of "
+                                 f"{', '.join(LYAPUNOV_METHODS)}")
         if not 0 < self.perturbation < 1e-2 or not self.tolerance_bc > 0 or not 1e-13 <= self.lyapunov_rtol <= 1e-4:
             raise ParameterError("LabelOptions: perturbation must be in (0, 0.01), tolerance_bc > 0, "
                                  "lyapunov_rtol in [1e-13, 1e-4]")
 
+
+#: How the section-map exponent is estimated (see :class:`LabelOptions`).
+LYAPUNOV_METHODS = ("tangent", "twin")
 
 #: The smallest half backlash the impact-state test is given (a closed clearance, b = 0, becomes this).
 ZERO_GAP_M = 1e-12
@@ -181,9 +193,12 @@ def label_run(
     duration = (options.section_points + 2) * period * 1.15
     transient_first = transient
     start, extensions = y0, 0
+    ride = options.lyapunov_returns > 0 and options.lyapunov_method == "tangent"
     t0 = time.perf_counter()
     while True:
-        result = simulate_model(model, duration_s=duration, transient_s=transient, options=solver, y0=start)
+        tangent = record_tangent(model, options.lyapunov_returns, from_s=transient, seed=seed) if ride else None
+        result = simulate_model(model, duration_s=duration, transient_s=transient, options=solver, y0=start,
+                                tangent=tangent)
         if not result.ok:
             raise FloatingPointError(f"run ended early ({result.stats['status']}); no label")
         if result.section_t_s.size < MIN_SHARE_OF_POINTS * options.section_points:
@@ -197,10 +212,16 @@ def label_run(
         start, transient = result.states[-1], 0.0  # the record just made is the longer transient
         extensions += 1
     t1 = time.perf_counter()
-    if options.lyapunov_returns:
+    if ride and result.section_log_stretch.size == options.lyapunov_returns:
+        lle = exponent(result.section_log_stretch)
+    elif ride:  # a record with fewer returns than asked (a slowed motor): the tangent continues on its own
+        lle = section_map_lyapunov_tangent(model, result.section_states[-1], options.lyapunov_returns,
+                                           rtol=solver.rtol, max_step_per_mesh=solver.max_step_per_mesh, seed=seed)
+    elif options.lyapunov_returns:
         lle = section_map_lyapunov(result.model, result.section_states[-1], options.lyapunov_returns,
                                    perturbation=options.perturbation, rtol=options.lyapunov_rtol,
                                    max_step_per_mesh=solver.max_step_per_mesh, seed=seed)
+    if options.lyapunov_returns:
         regime = classify_sequence(pts, tol=options.tolerance_bc, observable=planet, lle=lle, seed=seed)
     # A clearance closed by heat (b = 0) has no gap to cross: any separation is then a back contact.
     state = impact_state(result.deflection_sp_m[:, planet], max(result.model.system.b_sp, ZERO_GAP_M))

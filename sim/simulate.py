@@ -9,7 +9,7 @@ import numpy as np
 
 from sim import motor as mot
 from sim.backlash import half_backlash
-from sim.integrate import STATUS_MESSAGES, Trajectory, make_dopri5, solve
+from sim.integrate import STATUS_MESSAGES, Tangent, Trajectory, make_dopri5, solve
 from sim.mesh import FRICTION_MODELS, Lubrication, base_radii_m, ring_planet_geometry, sun_planet_geometry
 from sim.model import (
     D_I_SD,
@@ -329,6 +329,8 @@ class SimulationResult:
     fs_hz: float
     stats: dict
     events: tuple[dict, ...] = field(default_factory=tuple)
+    #: With a tangent (``simulate_model(tangent=...)``): its log stretch per section return (:mod:`sim.tangent`).
+    section_log_stretch: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     @property
     def ok(self) -> bool:
@@ -360,12 +362,14 @@ def simulate_model(
     options: SolverOptions | None = None,
     progress=None,
     y0: np.ndarray | None = None,
+    tangent: Tangent | None = None,
 ) -> SimulationResult:
     """Integrate a built model past ``transient_s`` and record ``duration_s``; ``progress(t_done, t_total)`` per
     chunk. A caller that runs one model several times (the labeller's extensions) builds it once.
 
     ``y0`` continues from a previous run's end state (sweeps with continuation). A solver failure or a stall
-    ends the run early with the data computed so far and says so in ``stats`` and ``events``.
+    ends the run early with the data computed so far and says so in ``stats`` and ``events``. ``tangent``
+    rides a tangent vector on the run (the section-map exponent, :func:`sim.tangent.record_tangent`).
     """
     if not duration_s > 0:
         raise ParameterError(f"duration_s = {duration_s!r} must be > 0")
@@ -392,7 +396,7 @@ def simulate_model(
     traj = solve(integrate_gear, start, 0.0, t_end, p, rtol=rtol, atol=atol,
                  h_max=model.mesh_period_s / options.max_step_per_mesh, sample_dt=1.0 / options.sample_rate_hz,
                  sample_from=transient_s, section_from=transient_s, section_capacity=options.section_capacity,
-                 chunk=max(0.05, t_end / 50), on_chunk=on_chunk)
+                 chunk=max(0.05, t_end / 50), on_chunk=on_chunk, tangent=tangent)
     events = list(model.events)
     if stalled:
         events.append({"kind": "stalled", "t_s": stalled[0],
@@ -439,7 +443,7 @@ def _assemble(model: Model, traj: Trajectory, fs: float, events: list[dict]) -> 
         out_of_contact_fraction=out_of_contact, section_t_s=traj.section_t_s, section_states=traj.section_y,
         section_deflection_sp_m=section_blocks["deflection_sp_m"],
         section_deflection_rate_sp_m_s=section_blocks["deflection_rate_sp_m_s"],
-        fs_hz=fs, stats=stats, events=tuple(events),
+        fs_hz=fs, stats=stats, events=tuple(events), section_log_stretch=traj.tangent_log_stretch,
     )
 
 
