@@ -7,6 +7,8 @@ returns, so both measure the same stretch of the same orbit. A point counts wher
 zero: |λ| > 3 × its convergence spread |λ_last half − λ|. Prints a markdown table and the disagreements.
 
     python bench/tangent_agreement.py [--points 13] [--workers 2] [--section-points 1000] [--returns 1000]
+        [--json rows.jsonl]      # every finished point is appended there at once
+    python bench/tangent_agreement.py --report rows.jsonl   # the tables from the points finished so far
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict
 
 import numpy as np
@@ -47,19 +49,34 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--section-points", type=int, default=1000)
     ap.add_argument("--returns", type=int, default=1000)
-    ap.add_argument("--json", default=None, help="also write every point's record here (JSON lines)")
+    ap.add_argument("--json", default=None, help="append every finished point's record here (JSON lines)")
+    ap.add_argument("--report", default=None, help="only print the tables of the points in this JSON-lines file")
     args = ap.parse_args()
-    jobs = [(knob, float(v), args.section_points, args.returns)
-            for knob, (_, _, (lo, hi)) in KNOBS.items() for v in np.linspace(lo, hi, args.points).round(10)]
+    if args.report:
+        with open(args.report) as fh:
+            rows = [json.loads(line) for line in fh if line.strip()]
+        print(f"{len(rows)} points from {args.report}\n")
+        _tables(rows)
+        return
+    grid = {knob: np.linspace(lo, hi, args.points).round(10) for knob, (_, _, (lo, hi)) in KNOBS.items()}
+    jobs = [(knob, float(grid[knob][i]), args.section_points, args.returns) for i in range(args.points)
+            for knob in KNOBS]  # knob by knob at each step of the grid: a partial run covers every sweep
     t0 = time.perf_counter()
+    rows = []
     with ProcessPoolExecutor(args.workers) as pool:
-        rows = list(pool.map(_point, jobs))
+        for done in as_completed([pool.submit(_point, job) for job in jobs]):
+            rows.append(done.result())
+            if args.json:
+                with open(args.json, "a") as fh:
+                    fh.write(json.dumps(rows[-1]) + "\n")
     wall = time.perf_counter() - t0
-    if args.json:
-        with open(args.json, "w") as fh:
-            fh.writelines(json.dumps(r) + "\n" for r in rows)
     print(f"{len(jobs)} fresh points ({args.points} per knob), {args.section_points} section points, "
           f"{args.returns} returns; wall {wall:.0f} s on {args.workers} workers\n")
+    _tables(rows)
+
+
+def _tables(rows: list[dict]) -> None:
+    """The agreement table per sweep, then every point with both exponents."""
     print("| sweep | points | failed | twin clear of zero | signs agree | agreement |")
     print("|---|---:|---:|---:|---:|---:|")
     disagreements, total_clear, total_agree = [], 0, 0
@@ -76,7 +93,7 @@ def main() -> None:
     print(f"| all | {len(rows)} | {sum('failed' in r for r in rows)} | {total_clear} | {total_agree} | {share} |")
     print("\n| sweep | value | label | twin λ (last half) | tangent λ (last half) |")
     print("|---|---:|---|---:|---:|")
-    for r in rows:
+    for r in sorted(rows, key=lambda r: (list(KNOBS).index(r["knob"]), r["value"])):
         if "failed" in r:
             print(f"| {r['knob']} | {r['value']:g} | failed: {r['failed'][:60]} | | |")
             continue
