@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.labels import LABEL_SOLVER, LYAPUNOV_METHODS, LabelOptions
+from sim.labels import LABEL_SOLVER, LYAPUNOV_METHODS, LabelOptions, label_run
 from sim.sweep import SweepSpec, baseline, run
 
 
@@ -98,7 +98,9 @@ def _sweep(args, returns: int, method: str) -> tuple[float, list[dict], float]:
 
 def _compare_exponents(args) -> None:
     """The sweep without the exponent, with the twins and with the tangent; the ratios to the first."""
-    runs = {"without": _sweep(args, 0, "tangent")}
+    label_run("paper", options=LabelOptions(section_points=100, lyapunov_returns=20))  # compiled and cached once,
+    label_run("paper", options=LabelOptions(section_points=100, lyapunov_returns=20, lyapunov_method="twin"))
+    runs = {"without": _sweep(args, 0, "tangent")}  # so no sweep's workers pay for numba
     for method in LYAPUNOV_METHODS:
         runs[method] = _sweep(args, args.lyapunov_returns, method)
     print(f"sweep: {_mode(args)}, {args.workers} workers, 2000 section points, {args.lyapunov_returns}-return "
