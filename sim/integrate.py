@@ -97,7 +97,7 @@ def make_dopri5(rhs: Callable, section: Callable) -> Callable:
       (events past the buffer's capacity are counted but not stored); with ``stop_when_full`` the run instead
       stops on the event that fills the buffer, returning that event's time and state (a return map).
     - the tangent (off when ``tan_logs`` is empty; see :class:`Tangent`): ``v`` is the tangent vector and
-      ``tan_state`` = [active, next crossing only normalises, log stretches written], both updated in place so
+      ``tan_state`` = [active, crossings left that only normalise, log stretches written], both updated in place so
       that chunks chain; ``tan_w`` and ``fd_w`` weight its renormalisation norm and its forward-difference
       step (``fd_eps`` in that weighted norm); crossings before ``tan_from`` are not renormalised at.
     """
@@ -309,8 +309,8 @@ def make_dopri5(rhs: Callable, section: Callable) -> Callable:
                             nrm += ((v_e[i] - c * f_e[i]) * tan_w[i]) ** 2
                         nrm = max(np.sqrt(nrm), 1e-300)
                         n_rhs += 1
-                        if tan_state[1] == 1:
-                            tan_state[1] = 0
+                        if tan_state[1] > 0:
+                            tan_state[1] -= 1
                         else:
                             tan_logs[tan_state[2]] = np.log(nrm)
                             tan_state[2] += 1
@@ -346,7 +346,7 @@ def make_dopri5(rhs: Callable, section: Callable) -> Callable:
                     Kv[0, :] = Kv[6, :]
             elif activate:  # v (as given) is the tangent from this step's end; its first crossing only normalises
                 tan_state[0] = 1
-                tan_state[1] = 1
+                tan_state[1] += 1
                 ys[0, :] = y
                 tangent_stages(t, 0.0, ys, K, v, Kv, 0, 0, p, fd_w, fd_eps, vs, work)
                 n_rhs += 1
@@ -372,7 +372,10 @@ class Tangent:
     ``v0`` is the starting direction (norm 1 in ``weights``). ``active`` True: ``v0`` is the tangent at ``t0``
     (a start on the section; every crossing after ``from_s`` gives a log stretch). False: the tangent starts at
     the end of the step holding the first crossing after ``from_s`` (a labelling run's transient costs it
-    nothing) and its first crossing only normalises it. ``weights`` (1 / scale, 0 for a cyclic coordinate left
+    nothing) and its first crossing only normalises it. The ``align`` crossings after that (or after ``t0``) only
+    normalise too: the tangent turns into the most expanding direction before it is measured, so a slowly
+    contracting orbit's estimate is not biased by the decay of a random start. ``weights`` (1 / scale, 0 for a
+    cyclic coordinate left
     out of the section state) weight the renormalisation norm; ``fd_weights`` (1 / scale, every component) size
     the forward-difference step ``fd_step`` of J v. After ``returns`` log stretches the tangent stops.
     """
@@ -384,10 +387,13 @@ class Tangent:
     from_s: float = 0.0
     active: bool = False
     fd_step: float = 1e-7
+    align: int = 0
 
     def __post_init__(self) -> None:
         if self.returns < 1:
             raise ValueError(f"Tangent.returns must be >= 1, got {self.returns}")
+        if self.align < 0:
+            raise ValueError(f"Tangent.align must be >= 0, got {self.align}")
         if not 0 < self.fd_step < 1e-2:
             raise ValueError(f"Tangent.fd_step must be in (0, 0.01), got {self.fd_step}")
 
@@ -480,7 +486,7 @@ def solve(
         if not v.shape == tan_w.shape == fd_w.shape == np.shape(y0):
             raise ValueError("the tangent's v0, weights and fd_weights must have the state's shape")
         tan_logs = np.empty(tangent.returns)
-        tan_state = np.array([int(tangent.active), 0, 0], dtype=np.int64)
+        tan_state = np.array([int(tangent.active), tangent.align, 0], dtype=np.int64)
         fd_step, tan_from = float(tangent.fd_step), float(tangent.from_s)
     while t < t1:
         t_stop = min(t1, t + chunk)

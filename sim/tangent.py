@@ -29,6 +29,11 @@ from sim.simulate import Model, integrate_gear, state_scales, tolerances
 #: Forward-difference step of J v in the scaled state: ~1e-7 of each component's scale keeps the truncation
 #: error (the curvature over that step) and the rounding error (1e-16 of the values over the step) both ~1e-8.
 FD_STEP = 1e-7
+#: Share of the returns asked for that the tangent first runs unmeasured, turning into the most expanding
+#: direction (a labelling record holds ~15 % more returns than section points, so this fits in it). Measured on
+#: the stable period-2 point (ζ 0.15, wear 15 µm, 1000 returns) without it: −0.0081 over all returns against
+#: −0.0050 over the last half, "not converged" — the decay of the random start's faster directions.
+ALIGN_SHARE = 0.05
 
 
 def _weights(model: Model) -> tuple[np.ndarray, np.ndarray]:
@@ -49,10 +54,10 @@ def _direction(model: Model, weights: np.ndarray, seed: int) -> np.ndarray:
 
 def record_tangent(model: Model, returns: int, *, from_s: float, seed: int = 0) -> Tangent:
     """A tangent for a labelling run: it starts at the first section crossing after ``from_s`` (the end of the
-    transient) and stops after ``returns`` log stretches."""
+    transient), aligns over ``ALIGN_SHARE`` of ``returns`` and stops after ``returns`` log stretches."""
     weights, fd_weights = _weights(model)
     return Tangent(_direction(model, weights, seed), weights, fd_weights, returns, from_s=from_s, active=False,
-                   fd_step=FD_STEP)
+                   fd_step=FD_STEP, align=int(ALIGN_SHARE * returns))
 
 
 def exponent(log_stretch: np.ndarray) -> LyapunovEstimate:
@@ -63,15 +68,17 @@ def exponent(log_stretch: np.ndarray) -> LyapunovEstimate:
 def section_map_lyapunov_tangent(model: Model, y_section: np.ndarray, n_returns: int, *, rtol: float = 1e-8,
                                  max_step_per_mesh: float = 40.0, seed: int = 0) -> LyapunovEstimate:
     """Largest exponent of the return map, per mesh cycle, from a state on the section: the tangent counterpart
-    of :func:`sim.labels.section_map_lyapunov` (same start, same returns; one run instead of two)."""
+    of :func:`sim.labels.section_map_lyapunov` (same start, ``n_returns`` measured returns after the alignment
+    ones; one run instead of two)."""
     weights, fd_weights = _weights(model)
     skip = 0.25 * model.mesh_period_s  # a start on the section is not a return
     tangent = Tangent(_direction(model, weights, seed), weights, fd_weights, n_returns, from_s=skip, active=True,
-                      fd_step=FD_STEP)
+                      fd_step=FD_STEP, align=int(ALIGN_SHARE * n_returns))
     r, a = tolerances(model, rtol)
     h_max = model.mesh_period_s / max_step_per_mesh
-    traj = solve(integrate_gear, y_section, 0.0, 1.5 * (n_returns + 2) * model.mesh_period_s, model.system, rtol=r,
-                 atol=a, h_max=h_max, sample_dt=None, section_from=skip, section_capacity=n_returns,
+    returns = n_returns + tangent.align
+    traj = solve(integrate_gear, y_section, 0.0, 1.5 * (returns + 2) * model.mesh_period_s, model.system, rtol=r,
+                 atol=a, h_max=h_max, sample_dt=None, section_from=skip, section_capacity=returns,
                  stop_when_full=True, first_step=h_max / 4, tangent=tangent)
     if not traj.ok or traj.tangent_log_stretch.size < n_returns:
         raise FloatingPointError(f"the tangent run gave {traj.tangent_log_stretch.size} of {n_returns} returns "
