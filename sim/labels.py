@@ -55,7 +55,8 @@ class LabelOptions:
     chaotic point (20 A) 0.353–0.355 for 1e-5 … 1e-3 at rtol 1e-10 — linear, and noise-free.
 
     ``lyapunov_method`` "tangent" (the default) carries the tangent on the labelling run itself, at the run's
-    tolerance, over its first ``lyapunov_returns`` returns (:mod:`sim.tangent`); "twin" runs the twin
+    tolerance, over ``lyapunov_returns`` returns of the record after 5 % more that align it (:mod:`sim.tangent`);
+    "twin" runs the twin
     trajectories above from the record's last section state (``perturbation``, ``lyapunov_rtol``).
     """
 
