@@ -56,8 +56,8 @@ class LabelOptions:
 
     ``lyapunov_method`` "tangent" (the default) carries the tangent on the labelling run itself, at the run's
     tolerance, over ``lyapunov_returns`` returns of the record after 5 % more that align it (:mod:`sim.tangent`);
-    "twin" runs the twin
-    trajectories above from the record's last section state (``perturbation``, ``lyapunov_rtol``).
+    "twin" runs the twin trajectories above from the record's last section state (``perturbation``,
+    ``lyapunov_rtol``).
     """
 
     transient_s: float = 0.5
