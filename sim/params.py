@@ -25,6 +25,17 @@ class SolverFailure(RuntimeError):
     can catch it without importing the solver at start-up."""
 
 
+
+#: The paper's five knobs: CLI name -> (OperatingPoint field, unit, the paper's range). Here, not in sim.sweep, so
+#: that the command line offers them without importing the solver stack (every ``epg`` command builds its parser).
+KNOBS: dict[str, tuple[str, str, tuple[float, float]]] = {
+    "current": ("current_a", "A", (0.0, 50.0)),
+    "voltage": ("voltage_v", "V", (200.0, 500.0)),
+    "temperature-rise": ("temperature_rise_c", "°C", (0.0, 100.0)),
+    "wear": ("wear_um", "µm", (0.0, 100.0)),
+    "damping-ratio": ("damping_ratio", "", (0.02, 0.18)),
+}
+
 def _check(obj: object, name: str, lo: float, hi: float, *, lo_open: bool = False) -> None:
     value = getattr(obj, name)
     if value is None:

@@ -20,19 +20,10 @@ import numpy as np
 
 from sim import jobs
 from sim.labels import LabelledRun, LabelOptions, label_run, section_points
-from sim.params import OperatingPoint, ParameterError
+from sim.params import KNOBS, OperatingPoint, ParameterError
 from sim.presets import resolve
 from sim.simulate import summary
 from sim.spectrum import line_level_db, spectrum_db
-
-#: The paper's five knobs: CLI name -> (OperatingPoint field, unit, the paper's range).
-KNOBS: dict[str, tuple[str, str, tuple[float, float]]] = {
-    "current": ("current_a", "A", (0.0, 50.0)),
-    "voltage": ("voltage_v", "V", (200.0, 500.0)),
-    "temperature-rise": ("temperature_rise_c", "°C", (0.0, 100.0)),
-    "wear": ("wear_um", "µm", (0.0, 100.0)),
-    "damping-ratio": ("damping_ratio", "", (0.02, 0.18)),
-}
 
 
 def baseline(knob: str) -> OperatingPoint:

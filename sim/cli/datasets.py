@@ -13,15 +13,14 @@ def add_commands(sub) -> None:
 
 
 def _add_dataset(sub) -> None:
-    from sim.dataset import SAMPLERS
-
     p = sub.add_parser("dataset", help="labelled dataset of sensor windows over sampled operating points",
                        description="Sample operating points over current, voltage, temperature rise, wear and "
                                    "damping ratio (the paper's ranges unless --ranges), label each, and cut it into "
                                    "three-phase current and line-voltage windows at each SNR. Resumable: rerun the "
                                    "same command to continue.")
     p.add_argument("--points", type=int, default=100, help="operating points (100; a grid needs k^d)")
-    p.add_argument("--sampler", choices=SAMPLERS, default="lhs", help="Latin hypercube or full grid (lhs)")
+    p.add_argument("--sampler", default="lhs",  # checked by DatasetConfig: importing sim.dataset costs seconds
+                   help="lhs (Latin hypercube) or grid (full grid) (lhs)")
     p.add_argument("--ranges", metavar="KNOB=LO:HI,...",
                    help="ranges over the paper's, e.g. current=0:50,voltage=300:420; KNOB=V fixes a knob")
     p.add_argument("--snr-db", default="clean,70,50,30", metavar="LIST",

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.cli.options import add_label_flags, add_op_flags, op_from_args, sweep_progress
-from sim.params import OperatingPoint, ParameterError
+from sim.params import KNOBS, OperatingPoint, ParameterError
 from sim.presets import DEFAULT_PRESET, PRESETS
 
 
@@ -23,8 +23,6 @@ def add_commands(sub) -> None:
 
 
 def _add_bifurcate(sub) -> None:
-    from sim.sweep import KNOBS
-
     p = sub.add_parser("bifurcate", help="bifurcation sweep of one knob (forward and backward continuation)",
                        description="Sweep one of the paper's knobs; each point is labelled (periodic n, "
                                    "quasi-periodic, chaotic, uncertain). Other knobs: the paper's baseline for "
@@ -42,8 +40,6 @@ def _add_bifurcate(sub) -> None:
 
 
 def _add_regime_map(sub) -> None:
-    from sim.sweep import KNOBS
-
     p = sub.add_parser("regime-map", help="2-D map of regimes over two knobs (independent points, in parallel)")
     p.add_argument("--x", required=True, choices=sorted(KNOBS))
     p.add_argument("--y", required=True, choices=sorted(KNOBS))
@@ -59,8 +55,6 @@ def _add_regime_map(sub) -> None:
 
 
 def _axis(knob: str, start: float | None, stop: float | None, n: int) -> list[float]:
-    from sim.sweep import KNOBS
-
     lo, hi = KNOBS[knob][2]
     if n < 1:
         raise ParameterError(f"the number of points must be >= 1, got {n}")

@@ -261,6 +261,7 @@ def test_cli_writes_a_dataset(tmp_path, capsys):
     (["--snr-db", "500"], "current_snr_db"),
     (["--points", "0"], "points = 0"),
     (["--sampler", "grid", "--points", "7"], "grid over 5 knobs needs"),
+    (["--sampler", "sobol"], "sampler 'sobol': choose one of lhs, grid"),
     (["--window", "5"], "window needs"),
     (["--window-rate", "7777"], "cannot decimate"),
     (["--workers", "0"], "workers = 0"),
