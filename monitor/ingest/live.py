@@ -89,17 +89,23 @@ class Monitor:
                                      verdict_values(result, result["window"], self.model_hash)))
 
     def send(self, msg: can.Message) -> bool:
-        """Send ``msg``, retried while the interface's queue is full (ENOBUFS) within ``send_timeout_s``."""
+        """Send ``msg``, retried while the interface's queue is full (ENOBUFS) within ``send_timeout_s``; a verdict
+        that met a full queue is counted once (``send_queue_full``), whether it then went out or not."""
         deadline = time.monotonic() + self.settings.send_timeout_s
+        full = False
         while True:
             try:
                 self.bus.send(msg, timeout=self.settings.send_timeout_s)
                 self.stats.count("verdicts_sent")
                 return True
             except can.CanOperationError as exc:
-                if exc.error_code == errno.ENOBUFS and time.monotonic() < deadline:
-                    time.sleep(0.001)
-                    continue
+                if exc.error_code == errno.ENOBUFS:
+                    if not full:
+                        full = True
+                        self.stats.count("send_queue_full")
+                    if time.monotonic() < deadline:
+                        time.sleep(0.001)
+                        continue
                 self.stats.count("send_failures")
                 log.warning("verdict not sent: %s", exc)
                 return False

@@ -198,5 +198,5 @@ def test_verdict_send_retried_on_enobufs_within_its_timeout(full, sent):
         assert monitor.send(can.Message(arbitration_id=0x301, data=bytes(8), is_extended_id=False)) is sent
         assert time.monotonic() - t0 < 0.5
         assert (plc.recv(timeout=0.2) is not None) is sent
-    assert monitor.stats.events["verdicts_sent" if sent else "send_failures"] == 1
+    assert monitor.stats.events == {"verdicts_sent" if sent else "send_failures": 1, "send_queue_full": 1}
     monitor.bus.shutdown()
