@@ -43,8 +43,6 @@ INJECTED = {
 #: its classifier, which needs seconds per window there: at the recorded pace (4 k frames/s) it lost frames even
 #: with a large socket buffer (gaps: every window refused), on this machine under load.
 STRETCH = 5.0
-#: fd6's nodes as replayed the second time, when the verdicts' ids go through a slow link (ENOBUFS).
-SHAPED_NODES = {1: 6, 2: 7}
 
 
 def _guest_env(run: Path) -> dict[str, str]:
@@ -85,15 +83,12 @@ def _host_warm_up(env: dict[str, str], port: int = 9188) -> None:
         monitor.communicate(timeout=60)
 
 
-def _to_candump_log(blf: Path, out: Path, nodes: dict[int, int] | None = None) -> int:
-    """``blf`` as candump's .log (python-can's writer) at 1/STRETCH of its pace, each frame's node id ``n`` as
-    ``nodes[n]``; the frames."""
+def _to_candump_log(blf: Path, out: Path) -> int:
+    """``blf`` as candump's .log (python-can's writer) at 1/STRETCH of its pace; the frames."""
     with can.LogReader(blf) as reader, can.Logger(out) as writer:
         n = 0
         for m in reader:
             m.timestamp *= STRETCH
-            if nodes:
-                m.arbitration_id = m.arbitration_id & ~NODE_MASK | nodes[m.arbitration_id & NODE_MASK]
             writer.on_message_received(m)
             n += 1
     return n
@@ -118,14 +113,13 @@ def test_monitor_on_a_real_vcan0_gives_the_replay_verdicts_and_counts_bad_frames
     (run / "numba").mkdir(parents=True, exist_ok=True)
     env = _guest_env(run)
     frames = sum(_to_candump_log(SAMPLES / f"{name}.blf", run / f"{name}.log") for name in ("fd6", "classic"))
-    shaped = _to_candump_log(SAMPLES / "fd6.blf", run / "fd6-nodes67.log", SHAPED_NODES)
     (run / "inject.txt").write_text("".join(f"{f}\n" for f in INJECTED))
     host = [_host_replay(SAMPLES / f"{name}.blf", env) for name in ("fd6", "classic")]
     _host_warm_up(env)
-    total = frames + len(INJECTED) + shaped
+    total = frames + len(INJECTED)
 
-    guest_env = {**env, "EPG_REPO": str(vcan_vm.ROOT), "EPG_RUN": str(run), "EPG_FRAMES": str(frames + len(INJECTED)),
-                 "EPG_FRAMES_ALL": str(total), "EPG_CAN_SEND_TIMEOUT_S": "5"}
+    guest_env = {**env, "EPG_REPO": str(vcan_vm.ROOT), "EPG_RUN": str(run), "EPG_FRAMES": str(total),
+                 "EPG_CAN_SEND_TIMEOUT_S": "0.2"}
     booted = vcan_vm.boot(image, run, (HERE / "vcan_guest.sh").read_text(), guest_env, timeout_s=1800)
     marks = _marks(run)
     timing = {"wall_s": round(booted.wall_s, 1), "boot_s": booted.boot_s, "python_bare_s":
@@ -137,9 +131,8 @@ def test_monitor_on_a_real_vcan0_gives_the_replay_verdicts_and_counts_bad_frames
     assert booted.rc == 0, (booted.output, (run / "monitor.err").read_text())
     assert "monitor exit 130" in booted.output, booted.output  # SIGTERM: the clean stop
 
-    # window by window, the regimes epg replay gives on the same logs (fd6's twice: its nodes 1, 2 as 6, 7)
+    # window by window, the regimes epg replay gives on the same logs
     expected = {(r["asset"], r["window"]): r for s in host for r in s["results"]}
-    expected.update({(SHAPED_NODES[r["asset"]], r["window"]): r for r in host[0]["results"]})
     got = {(r["asset"], r["window"]): r for r in map(json.loads, (run / "monitor.out").read_text().splitlines())}
     assert sorted(got) == sorted(expected)
     for key, r in expected.items():
@@ -152,21 +145,24 @@ def test_monitor_on_a_real_vcan0_gives_the_replay_verdicts_and_counts_bad_frames
     stats = _last_stats(run / "monitor.err")
     assert stats.startswith(f"frames {total}; "), stats
     skipped = Counter(INJECTED.values())
-    for s in (*host, host[0]):
+    for s in host:
         skipped.update(s["skipped"])
     assert "skipped " + ", ".join(f"{k} {v}" for k, v in sorted(skipped.items())) + ";" in stats, stats
     # on the slow link, verdicts met a full queue (python-can's CanOperationError, errno ENOBUFS, from the
-    # kernel's qdisc) and were retried until sent: none lost
-    events = dict(item.rsplit(" ", 1) for item in stats.split("events ")[1].split("; ")[0].split(", "))
-    assert int(events.pop("send_queue_full")) >= 1, stats
-    assert events == {"verdicts_sent": str(len(expected))}, stats
+    # kernel's qdisc), were retried, and those still not sent were counted; the monitor went on
+    events = {k: int(v) for k, v in (item.rsplit(" ", 1) for item in
+                                     stats.split("events ")[1].split("; ")[0].split(", "))}
+    assert events["send_queue_full"] >= 1 and events["send_failures"] >= 1, stats
+    assert events["verdicts_sent"] + events["send_failures"] == len(expected), stats
+    assert "verdict not sent: Failed to transmit: No buffer space available" in (run / "monitor.err").read_text()
 
-    # the PLC heard one verdict per window: asset, sequence and regime
+    # the PLC heard the verdicts sent, each the asset, sequence and regime of a window
     verdict = database().get_message_by_name(VERDICT_MESSAGE)
     with can.LogReader(run / "plc.log") as reader:
-        heard = sorted((m.arbitration_id & NODE_MASK, d["Sequence"], REGIMES[d["Regime"]])
-                       for m in reader if (d := verdict.decode(bytes(m.data), decode_choices=False)))
-    assert heard == sorted((a, w % 256, r["prediction"]["label"]) for (a, w), r in expected.items())
+        heard = [(m.arbitration_id & NODE_MASK, d["Sequence"], REGIMES[d["Regime"]])
+                 for m in reader if (d := verdict.decode(bytes(m.data), decode_choices=False))]
+    assert len(heard) == events["verdicts_sent"]
+    assert set(heard) <= {(a, w % 256, r["prediction"]["label"]) for (a, w), r in expected.items()}
 
 
 def _last_stats(err: Path) -> str:

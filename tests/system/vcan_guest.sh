@@ -19,6 +19,12 @@ echo 33554432 > /proc/sys/net/core/rmem_max
 
 mark python_bare; python3 -c pass; mark python_bare_done
 
+# A slow link for the verdicts alone (a prio qdisc whose first band, the ids 0x300-0x30F, is a token bucket of one
+# classic frame every 128 s with room for one more queued): the third verdict's send meets a full queue (ENOBUFS),
+# is retried for EPG_CAN_SEND_TIMEOUT_S and counted; the waveform frames pass unshaped.
+tc qdisc add dev vcan0 root handle 1: prio
+tc qdisc add dev vcan0 parent 1:1 handle 10: tbf rate 1bit burst 16 limit 16
+tc filter add dev vcan0 parent 1: prio 1 basic match 'canid(sff 0x300:0x7F0)' flowid 1:1
 candump -L vcan0,300:7F0 > "$R/plc.log" & plc=$!  # the verdict frames, 0x300-0x30F
 mark monitor_start
 python3 -m epg monitor --bus socketcan:vcan0 --json --metrics-port 9187 > "$R/monitor.out" 2> "$R/monitor.err" &
@@ -36,13 +42,14 @@ done
 mark monitor_ready
 if [ $ready != 1 ]; then echo "the monitor never came up"; cat "$R/monitor.err"; exit 3; fi
 
-# Every frame heard by then: the frames counter on the metrics endpoint reaches $1 (or 120 s pass).
+# Every frame heard: the frames counter on the metrics endpoint reaches $1. The monitor falls far behind under
+# emulation (seconds per window, the frames waiting in the socket's queue), so this waits long (20 min at most).
 wait_frames() {
-    local heard end=$((SECONDS + 120))
+    local heard end=$((SECONDS + 1200))
     until ((SECONDS > end)); do
         heard=$(exec 3<>/dev/tcp/127.0.0.1/9187; printf 'GET /metrics HTTP/1.0\r\n\r\n' >&3; grep '^epg_can_frames_total' <&3)
         [ "${heard##* }" = "$1.0" ] && return 0
-        sleep 0.1
+        sleep 1
     done
     echo "the monitor heard ${heard##* } frames of $1"
 }
@@ -55,18 +62,6 @@ canplayer -I "$R/classic.log" vcan0=can0
 mark played
 wait_frames "$EPG_FRAMES"
 mark heard
-
-# A slow link for the verdicts alone (a prio qdisc whose first band, the ids 0x300-0x30F, is a token bucket of one
-# classic frame every 2 s with room for one more): their sends meet a full queue (ENOBUFS) and are retried, while
-# the waveform frames pass. Then fd6 again, as nodes 6 and 7.
-tc qdisc add dev vcan0 root handle 1: prio
-tc qdisc add dev vcan0 parent 1:1 handle 10: tbf rate 64bit burst 16 limit 16
-tc filter add dev vcan0 parent 1: prio 1 basic match 'canid(sff 0x300:0x7F0)' flowid 1:1
-tc -s qdisc show dev vcan0
-canplayer -I "$R/fd6-nodes67.log" vcan0=can0
-mark played_shaped
-wait_frames "$EPG_FRAMES_ALL"
-mark heard_shaped
 kill -TERM $mon; wait $mon; echo "monitor exit $?"
 mark monitor_done
 tc -s qdisc show dev vcan0
