@@ -20,10 +20,11 @@ echo 33554432 > /proc/sys/net/core/rmem_max
 mark python_bare; python3 -c pass; mark python_bare_done
 
 # A slow link for the verdicts alone (a prio qdisc whose first band, the ids 0x300-0x30F, is a token bucket of one
-# classic frame every 128 s with room for one more queued): the third verdict's send meets a full queue (ENOBUFS),
-# is retried for EPG_CAN_SEND_TIMEOUT_S and counted; the waveform frames pass unshaped.
+# classic frame every 16 s with room for one more queued; tc refuses 1bit): of verdicts close together (the windows
+# decided at the stop) the third meets a full queue (ENOBUFS), is retried for EPG_CAN_SEND_TIMEOUT_S and counted;
+# the waveform frames pass unshaped.
 tc qdisc add dev vcan0 root handle 1: prio
-tc qdisc add dev vcan0 parent 1:1 handle 10: tbf rate 1bit burst 16 limit 16
+tc qdisc add dev vcan0 parent 1:1 handle 10: tbf rate 8bit burst 16 limit 16
 tc filter add dev vcan0 parent 1: prio 1 basic match 'canid(sff 0x300:0x7F0)' flowid 1:1
 candump -L vcan0,300:7F0 > "$R/plc.log" & plc=$!  # the verdict frames, 0x300-0x30F
 mark monitor_start
