@@ -23,18 +23,25 @@ def bus_factory(spec: str | None, **kwargs) -> Callable[[], can.BusABC]:
     return lambda: can.Bus(fd=True, **config)
 
 
-def send_retrying(bus: can.BusABC, msg: can.Message, timeout_s: float) -> can.CanError | None:
+def send_retrying(bus: can.BusABC, msg: can.Message, timeout_s: float,
+                  on_full: Callable[[], None] | None = None) -> can.CanError | None:
     """Send ``msg``, retried while the interface's queue is full (ENOBUFS, as SocketCAN says it) within
-    ``timeout_s``; the error that stopped it, or None when sent."""
+    ``timeout_s``; the error that stopped it, or None when sent. ``on_full`` is called once if the queue was met
+    full."""
     deadline = time.monotonic() + timeout_s
+    full = False
     while True:
         try:
             bus.send(msg, timeout=timeout_s)
             return None
         except can.CanOperationError as exc:
-            if exc.error_code == errno.ENOBUFS and time.monotonic() < deadline:
-                time.sleep(0.001)
-                continue
+            if exc.error_code == errno.ENOBUFS:
+                if not full and on_full is not None:
+                    on_full()
+                full = True
+                if time.monotonic() < deadline:
+                    time.sleep(0.001)
+                    continue
             return exc
         except can.CanError as exc:
             return exc

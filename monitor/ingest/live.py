@@ -76,8 +76,10 @@ class Monitor:
                                      verdict_values(result, result["window"], self.model_hash)))
 
     def send(self, msg: can.Message) -> bool:
-        """Send a verdict frame (:func:`send_retrying`), counted."""
-        error = send_retrying(self.bus, msg, self.settings.send_timeout_s)
+        """Send a verdict frame (:func:`send_retrying`), counted; a verdict that met a full transmit queue is counted
+        once (``send_queue_full``), whether it then went out or not."""
+        error = send_retrying(self.bus, msg, self.settings.send_timeout_s,
+                              on_full=lambda: self.stats.count("send_queue_full"))
         if error is None:
             self.stats.count("verdicts_sent")
             return True
