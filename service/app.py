@@ -1,4 +1,5 @@
-"""The FastAPI app: ``create_app(settings)``; its lifespan loads the model, the routers are one per resource.
+"""The FastAPI app: ``create_app(settings)``; its lifespan opens the store and its active model; the routers are
+one per resource.
 
 ``/docs`` and ``/redoc`` are served with their scripts from the ``fastapi-offline`` package (no CDN). The routes
 that read their own bodies (JSON or binary on one path, parsed with pydantic's JSON parser straight from bytes)
@@ -18,7 +19,7 @@ from pydantic.json_schema import models_json_schema
 from monitor.store import db
 from service import __version__, errors
 from service.models import ModelSlot
-from service.routes import classify, health, inference
+from service.routes import classify, health, inference, jobs, models
 from service.schemas import BatchRequest, InferRequest, WindowRequest
 from service.settings import Settings
 
@@ -39,15 +40,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         engine = db.engine_for(settings.store_url)
         db.check_current(engine)  # a store behind this code is refused at start-up (epg serve migrates first)
         app.state.store = db.sessions(engine)
-        app.state.models.load()
+        app.state.models.attach(app.state.store, settings.model_path)
         yield
         engine.dispose()
 
     app = FastAPIOffline(title="epg", version=__version__, description=DESCRIPTION, lifespan=lifespan)
     app.state.settings = settings
-    app.state.models = ModelSlot(settings.model_path)
+    app.state.models = ModelSlot(settings.data_dir)
     errors.install(app)
-    for module in (classify, inference, health):
+    for module in (classify, inference, health, models, jobs):
         app.include_router(module.router)
     app.openapi = lambda: openapi(app)
     return app

@@ -51,15 +51,39 @@ def _serve(args: argparse.Namespace) -> int:
     settings = load_settings(Settings, "EPG_", **overrides)
     if not settings.model_path.exists():
         raise ParameterError(f"model {settings.model_path}: no such file (--model-dir, --model-name)")
-    _migrate(settings.store_url)
-    # uvicorn's workers build the app from the environment: hand them the flags the same way
+    _migrate(settings)
+    # uvicorn's workers (and the job runner) build their settings from the environment: hand them the flags so
     os.environ.update({f"EPG_{k.upper()}": str(v) for k, v in overrides.items()})
+    runner = _start_runner() if settings.job_runner else None
     try:
         uvicorn.run("service.app:create_app", factory=True, host=settings.host, port=settings.port,
                     workers=settings.workers, log_config=log_config(settings), access_log=settings.access_log)
     except KeyboardInterrupt:  # SIGTERM/Ctrl-C after uvicorn's graceful shutdown: a normal stop
         pass
+    finally:
+        if runner is not None:
+            _stop(runner)
     return 0
+
+
+def _start_runner():
+    """The job runner beside uvicorn: ``epg worker``, a process of its own (jobs never run in the request
+    workers), which dies with this one."""
+    from monitor.jobrunner import spawn
+
+    return spawn(["worker"], log_file=None, inherit_output=True)
+
+
+def _stop(proc) -> None:
+    """SIGTERM (a job in hand goes back to the queue), then a kill after 30 s."""
+    import subprocess
+
+    proc.terminate()
+    try:
+        proc.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
 
 
 def spec_text() -> str:
@@ -69,19 +93,24 @@ def spec_text() -> str:
     return json.dumps(create_app().openapi(), indent=1, sort_keys=True) + "\n"
 
 
-def _migrate(url: str) -> None:
-    """Bring the store to this code's schema once, here, before uvicorn starts its workers (each worker only
-    checks it: several processes migrating one SQLite file at once would race)."""
+def _migrate(settings) -> None:
+    """Bring the store to this code's schema and register the served model if none ever was active, once, here,
+    before uvicorn starts its workers (each worker only checks: several processes migrating one SQLite file at
+    once would race)."""
     import sqlalchemy.exc
 
-    from monitor.store import db
+    from monitor.store import db, registry
 
+    url = settings.store_url
     try:
         engine = db.engine_for(url)
         db.upgrade(engine)
+        registry.ensure_default(db.sessions(engine), settings.data_dir, settings.model_path)
         engine.dispose()
     except (sqlalchemy.exc.ArgumentError, sqlalchemy.exc.OperationalError) as exc:
         raise ParameterError(f"store {url}: {exc}") from None
+    except registry.RegistryError as exc:
+        raise ParameterError(str(exc)) from None
 
 
 def _api_spec(args: argparse.Namespace) -> int:

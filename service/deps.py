@@ -22,7 +22,10 @@ async def get_settings(request: Request) -> Settings:
 
 
 async def get_slot(request: Request) -> ModelSlot:
-    return request.app.state.models
+    """The model slot, its active version refreshed from the store (at most once a second per worker)."""
+    slot = request.app.state.models
+    await slot.refresh()
+    return slot
 
 
 async def get_model(slot: Annotated[ModelSlot, Depends(get_slot)]) -> ServedModel:

@@ -33,6 +33,8 @@ class Settings(StoreSettings):
     log_format: Literal["text", "json"] = Field("text", description="json: one JSON object per line")
     log_level: Literal["critical", "error", "warning", "info", "debug"] = "info"
     access_log: bool = True
+    job_runner: bool = Field(True, description="epg serve starts a job runner process beside its workers (off: "
+                                               "run epg worker elsewhere)")
 
     @property
     def model_path(self) -> Path:

@@ -1,5 +1,5 @@
-"""``epg db``: the store's schema by alembic (``upgrade``, ``current``, ``downgrade``); registered by
-:mod:`epg.cli`."""
+"""``epg db``: the store's schema by alembic (``upgrade``, ``current``, ``downgrade``); ``epg worker``: a job
+runner on the store; registered by :mod:`epg.cli`."""
 
 from __future__ import annotations
 
@@ -21,6 +21,26 @@ def add_commands(sub) -> None:
         if name == "downgrade":
             a.add_argument("revision", help="target revision, or 'base'")
         a.set_defaults(func=_db)
+    p = sub.add_parser("worker", help="run retraining jobs from the store (the runner epg serve also starts)",
+                       description="Claim queued jobs from the store (EPG_DATABASE_URL, or the SQLite file in "
+                                   "EPG_DATA_DIR) and run them, one at a time, until SIGTERM or Ctrl-C; a job in "
+                                   "hand then goes back to the queue. Several workers (replicas) never run one job "
+                                   "twice. EPG_DASK_SCHEDULER sends dataset points to a Dask cluster.")
+    p.add_argument("--url", help="SQLAlchemy URL (EPG_DATABASE_URL)")
+    p.add_argument("--data-dir", help="the store's folder: datasets, models, job files (EPG_DATA_DIR, ./data)")
+    p.set_defaults(func=_worker)
+
+
+def _worker(args: argparse.Namespace) -> int:
+    import logging
+
+    from monitor.cli import load_settings
+    from monitor.jobrunner import run_worker
+    from monitor.store.settings import StoreSettings
+
+    overrides = {k: v for k, v in (("database_url", args.url), ("data_dir", args.data_dir)) if v is not None}
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    return run_worker(load_settings(StoreSettings, "EPG_", **overrides))
 
 
 def _db(args: argparse.Namespace) -> int:

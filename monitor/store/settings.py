@@ -18,6 +18,10 @@ class StoreSettings(BaseSettings):
 
     data_dir: Path = Field(Path("data"), description="the store's folder: the SQLite file, model and dataset files")
     database_url: str | None = Field(None, description="SQLAlchemy URL, e.g. postgresql+psycopg://u:p@host/epg")
+    dask_scheduler: str | None = Field(None, description="a job's dataset points on this Dask scheduler (tcp://...)")
+    job_lease_s: float = Field(30.0, gt=0, description="a job runner's lease: another may reclaim a job after it")
+    job_beat_s: float = Field(2.0, gt=0, description="a runner's heartbeat (progress, log tail, cancel) period")
+    job_poll_s: float = Field(1.0, gt=0, description="how often an idle runner looks for a queued job")
 
     @property
     def store_url(self) -> str:

@@ -44,17 +44,25 @@ def _add_dataset(sub) -> None:
     p.set_defaults(func=_dataset)
 
 
-def _dataset(args: argparse.Namespace) -> int:
-    from sim.dataset import DatasetConfig, generate, parse_ranges, parse_snrs
+def config_from_args(args: argparse.Namespace):
+    """The :class:`sim.dataset.DatasetConfig` of ``epg dataset``'s arguments; ParameterError naming the one at
+    fault (also how the service checks a dataset job before queueing it)."""
+    from sim.dataset import DatasetConfig, parse_ranges, parse_snrs
     from sim.labels import LabelOptions
     from sim.sensor import SensorModel
 
-    config = DatasetConfig(
+    return DatasetConfig(
         points=args.points, sampler=args.sampler, ranges=parse_ranges(args.ranges), snr_db=parse_snrs(args.snr_db),
         windows_per_point=args.windows_per_point, seed=args.seed, preset=args.preset,
         sensor=SensorModel(fs_hz=args.window_rate, window_s=args.window), min_class_points=args.min_class_points,
         refine_rounds=args.refine_rounds, refine_points=args.refine_points, refine_radius=args.refine_radius,
         options=LabelOptions(section_points=args.section_points, lyapunov_returns=args.lyapunov_returns))
+
+
+def _dataset(args: argparse.Namespace) -> int:
+    from sim.dataset import generate
+
+    config = config_from_args(args)
     report = generate(config, args.out, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet)
     rate = f", {report.windows / report.wall_s:.2f} windows/s" if report.computed == report.points else ""
     print(f"wrote {args.out}/ ({report.points} points, {report.windows} windows; {report.computed} points computed "
