@@ -75,7 +75,8 @@ class JobSpec(BaseModel):
         None, description="epg train's options (all but dataset, out, name); dataset_id: train on that dataset "
                           "instead of this job's", examples=[{"folds": 2, "cells_per_axis": 2}])
     score: dict[str, Option] | None = Field(
-        None, description="dataset_id: the dataset both models are scored on (epg score); bootstrap: draws",
+        None, description="dataset_id: the dataset both models are scored on with epg score (default: the one "
+                          "trained on, which flatters the new model); bootstrap: draws",
         examples=[{"dataset_id": "0123456789ab", "bootstrap": 20}])
     activate: Literal["never", "if_better", "always"] = Field(
         "never", description="after training: never; always; if_better: macro-F1 and chaotic-vs-regular F1 at "
@@ -90,9 +91,7 @@ class JobSpec(BaseModel):
         if self.train is not None and self.dataset is None and "dataset_id" not in self.train:
             raise ValueError("a training without a dataset spec needs train.dataset_id")
         if self.activate == "if_better" and self.score is None:
-            raise ValueError("activate if_better needs score.dataset_id (what the models are compared on)")
-        if self.score is not None and "dataset_id" not in self.score:
-            raise ValueError("score needs dataset_id")
+            raise ValueError("activate if_better needs a score spec (what the models are compared on)")
         return self
 
     @property
@@ -167,7 +166,8 @@ def check(spec: JobSpec, s: Session) -> None:
             _known_dataset(s, ("train", "dataset_id"), spec.train["dataset_id"])
     if spec.score is not None:
         argv("score", spec.score, {"dataset": "-"})
-        _known_dataset(s, ("score", "dataset_id"), spec.score["dataset_id"])
+        if "dataset_id" in spec.score:
+            _known_dataset(s, ("score", "dataset_id"), spec.score["dataset_id"])
 
 
 def _known_dataset(s: Session, loc: tuple[str, ...], ds: object) -> None:
@@ -356,9 +356,14 @@ class Runner:
             active = registry.active_id(s)
             active_row = registry.get(s, active) if active else None
         if spec.score is not None:
-            score_ds = str(spec.score["dataset_id"])
+            score_ds = str(spec.score.get("dataset_id") or ds)
             new = self._score(run, spec.score, score_ds, row, "new")
-            old = self._score(run, spec.score, score_ds, active_row, "active") if active_row else None
+            try:
+                old = self._score(run, spec.score, score_ds, active_row, "active") if active_row else None
+            except RuntimeError as exc:  # e.g. the active model takes another window: nothing to compare
+                run.note(f"the active model {active} cannot be scored on {score_ds}: {exc}")
+                run.phase += 1
+                old = None
             result["scores"] = {"dataset_id": score_ds, "new": new, "active": old, "active_model_id": active}
         result["activated"], result["activation"] = self._decide(spec.activate, result, active, row.id,
                                                                  run.claim.id)

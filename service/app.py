@@ -8,6 +8,7 @@ name their request schemas in the OpenAPI document's components, which :func:`op
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
@@ -41,7 +42,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         db.check_current(engine)  # a store behind this code is refused at start-up (epg serve migrates first)
         app.state.store = db.sessions(engine)
         app.state.models.attach(app.state.store, settings.model_path)
+        watcher = asyncio.create_task(app.state.models.watch())  # hot-swap: the store's active version
         yield
+        watcher.cancel()
         engine.dispose()
 
     app = FastAPIOffline(title="epg", version=__version__, description=DESCRIPTION, lifespan=lifespan)

@@ -22,10 +22,7 @@ async def get_settings(request: Request) -> Settings:
 
 
 async def get_slot(request: Request) -> ModelSlot:
-    """The model slot, its active version refreshed from the store (at most once a second per worker)."""
-    slot = request.app.state.models
-    await slot.refresh()
-    return slot
+    return request.app.state.models
 
 
 async def get_model(slot: Annotated[ModelSlot, Depends(get_slot)]) -> ServedModel:

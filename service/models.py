@@ -1,18 +1,17 @@
 """The served model behind one object, which the routes reach only through :mod:`service.deps`: the store's active
 version, hot-swapped.
 
-Each worker reads the active version from the store at most once per :data:`REFRESH_S` (the cache that lets
-every worker and replica serve a new activation within that time) and, when it changed, loads the new model in a
-thread — off the event loop, which goes on answering with the old one meanwhile — then swaps it in with one
-assignment. A request holds the :class:`~monitor.serving.ServedModel` it started with, so requests in flight
-finish on the old model, and each answer names the version (the registry id) that produced it.
+Each worker watches the store's active version (a read every :data:`POLL_S`, so a worker serves a version at
+most about a second after another was activated, however many workers or replicas there are) and, when it
+changed, loads the new model in a thread — off the event loop, which goes on answering with the old one — then
+swaps it in with one assignment. A request holds the :class:`~monitor.serving.ServedModel` it started with, so
+requests in flight finish on the old model, and each answer names the version (the registry id) that produced it.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
-import time
 from pathlib import Path
 
 from sqlalchemy.exc import SQLAlchemyError
@@ -23,8 +22,8 @@ from monitor.store import registry
 
 log = logging.getLogger("service.models")
 
-#: longest time a worker serves a version after another was activated, s
-REFRESH_S = 1.0
+#: how often a worker reads the active version, s: the new one is served within this and its load (0.2 s)
+POLL_S = 0.5
 
 
 class ModelNotReady(Exception):
@@ -34,14 +33,12 @@ class ModelNotReady(Exception):
 class ModelSlot:
     """The active model of this worker, or why there is none."""
 
-    def __init__(self, data_dir: Path, refresh_s: float = REFRESH_S):
+    def __init__(self, data_dir: Path, poll_s: float = POLL_S):
         self.data_dir = Path(data_dir)
-        self.refresh_s = refresh_s
+        self.poll_s = poll_s
         self.sessions: sessionmaker[Session] | None = None
         self._served: ServedModel | None = None
         self._error = "not loaded yet"
-        self._checked = -float("inf")
-        self._lock = asyncio.Lock()
         self._loaded: dict[str, ServedModel] = {}  # the last two versions: a rollback swaps back at once
 
     def attach(self, sessions: sessionmaker[Session], default_model: Path) -> None:
@@ -62,7 +59,6 @@ class ModelSlot:
     def _sync(self) -> None:
         """Read the active version and, if it is not the one served, load and swap it in (blocking: run in a
         thread from the event loop). A model that fails to load leaves the one served in place, logged."""
-        self._checked = time.monotonic()
         active = self._active_id()
         if active is None or (self._served is not None and self._served.version == active):
             return
@@ -81,12 +77,10 @@ class ModelSlot:
         log.info("serving model %s version %s (hash %s)%s", served.name, served.version, served.hash[:16],
                  f", was {previous.version}" if previous else "")
 
-    async def refresh(self) -> None:
-        """At most once per ``refresh_s``: the store's active version, swapped in if it changed. One check at a
-        time; requests meanwhile go on with the model served."""
-        if self.sessions is None or time.monotonic() - self._checked < self.refresh_s or self._lock.locked():
-            return
-        async with self._lock:
+    async def watch(self) -> None:
+        """Follow the store's active version until cancelled (a task of the worker's lifespan)."""
+        while True:
+            await asyncio.sleep(self.poll_s)
             try:
                 await asyncio.to_thread(self._sync)
             except SQLAlchemyError as exc:  # the store unreachable for a moment: go on with the model served

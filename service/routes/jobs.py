@@ -66,8 +66,13 @@ def list_datasets(store: StoreDep) -> list[dict]:
                 for d in s.scalars(sa.select(DatasetRow).order_by(DatasetRow.created_at))]
 
 
-@router.post("/jobs", status_code=202, response_model=Job, dependencies=[AdminDep],
-             responses={**_ADMIN, 422: {"model": NativeError, "description": "a spec its commands would refuse"}},
+_JOB_LINKS = {name: {"operationId": op, "parameters": {"job_id": "$response.body#/id"}}
+              for name, op in (("GetJob", "getJob"), ("CancelJob", "cancelJob"))}
+
+
+@router.post("/jobs", status_code=202, response_model=Job, dependencies=[AdminDep], operation_id="submitJob",
+             responses={**_ADMIN, 202: {"links": _JOB_LINKS},
+                        422: {"model": NativeError, "description": "a spec its commands would refuse"}},
              summary="Queue a job: a dataset and/or a training, its scoring and activation")
 def submit(spec: JobSpec, store: StoreDep) -> Response:
     with store.begin() as s:
@@ -90,7 +95,8 @@ def list_jobs(store: StoreDep, state: Annotated[Literal[JOB_STATES] | None,  # t
         return {"jobs": [_job(j) for j in jobs.list_jobs(s, state, limit)]}
 
 
-@router.get("/jobs/{job_id}", response_model=Job, responses=_ERRORS, summary="A job: state, progress, log, result")
+@router.get("/jobs/{job_id}", response_model=Job, responses=_ERRORS, operation_id="getJob",
+            summary="A job: state, progress, log, result")
 def get_job(job_id: JobId, store: StoreDep) -> dict:
     with store() as s:
         try:
@@ -99,7 +105,7 @@ def get_job(job_id: JobId, store: StoreDep) -> dict:
             raise ClientError(exc.status, ("path", "job_id"), str(exc), "not_found") from None
 
 
-@router.delete("/jobs/{job_id}", response_model=Job, dependencies=[AdminDep],
+@router.delete("/jobs/{job_id}", response_model=Job, dependencies=[AdminDep], operation_id="cancelJob",
                responses={**_ADMIN, **_ERRORS, 409: {"model": NativeError, "description": "it has finished"}},
                summary="Cancel a job (a running one stops at its runner's next heartbeat)")
 def cancel(job_id: JobId, store: StoreDep) -> dict:

@@ -33,7 +33,14 @@ _ADMIN = {401: {"model": NativeError, "description": "no X-API-Key header"},
           403: {"model": NativeError, "description": "wrong key, or no EPG_API_KEY configured"}}
 
 
-class ModelInfo(BaseModel):
+def _links(source: str) -> dict:
+    """OpenAPI links from an answer naming a model (``source``: where its id is) to the operations on it."""
+    return {name: {"operationId": op, "parameters": {"model_id": source}}
+            for name, op in (("GetModel", "getModel"), ("ActivateModel", "activateModel"),
+                             ("ArchiveModel", "archiveModel"))}
+
+
+class RegisteredModel(BaseModel):
     id: str = Field(description="the version every answer names")
     name: str
     sha256: str
@@ -44,7 +51,7 @@ class ModelInfo(BaseModel):
     window_s: float | None
 
 
-class ModelDetail(ModelInfo):
+class RegisteredModelDetail(RegisteredModel):
     card: dict
     scores: dict = Field(description="epg score's figures per dataset id, per SNR")
     activations: list[Activation]
@@ -56,13 +63,13 @@ class Activation(BaseModel):
     reason: str = Field(description="default, activate, rollback or job:<id>")
 
 
-class ModelList(BaseModel):
+class RegisteredModels(BaseModel):
     active: str | None
-    models: list[ModelInfo]
+    models: list[RegisteredModel]
     activations: list[Activation] = Field(description="the newest activations, newest first")
 
 
-ModelDetail.model_rebuild()
+RegisteredModelDetail.model_rebuild()
 
 
 def _info(row: ModelRow, active: str | None) -> dict:
@@ -80,7 +87,7 @@ def _refused(exc: registry.RegistryError, loc: tuple[str, ...]) -> ClientError:
     return ClientError(exc.status, loc, str(exc), kind)
 
 
-@router.get("", response_model=ModelList, summary="The registered models, the active one and recent activations")
+@router.get("", response_model=RegisteredModels, summary="The registered models, the active one and recent activations")
 def list_models(store: StoreDep, archived: Annotated[bool, Query(description="also the archived ones")] = False
                 ) -> dict:
     with store() as s:
@@ -89,7 +96,7 @@ def list_models(store: StoreDep, archived: Annotated[bool, Query(description="al
                 "activations": [_activation(a) for a in registry.history(s, 20)]}
 
 
-@router.get("/{model_id}", response_model=ModelDetail, responses=_ERRORS,
+@router.get("/{model_id}", response_model=RegisteredModelDetail, responses=_ERRORS, operation_id="getModel",
             summary="A model: its card, its scores and its activations")
 def get_model(model_id: ModelId, store: StoreDep) -> dict:
     with store() as s:
@@ -101,8 +108,10 @@ def get_model(model_id: ModelId, store: StoreDep) -> dict:
                 "activations": [_activation(a) for a in registry.history(s) if a.model_id == row.id]}
 
 
-@router.post("", status_code=201, response_model=ModelInfo, dependencies=[AdminDep],
-             responses={**_ADMIN, 200: {"model": ModelInfo, "description": "this file was registered already"},
+@router.post("", status_code=201, response_model=RegisteredModel, dependencies=[AdminDep], operation_id="registerModel",
+             responses={**_ADMIN, 201: {"links": _links("$response.body#/id")},
+                        200: {"model": RegisteredModel, "description": "this file was registered already",
+                              "links": _links("$response.body#/id")},
                         422: {"model": NativeError, "description": "the file or card fails its check (the "
                                                                    "reason); the registry is unchanged"}},
              summary="Register a model (.skops + card): uploaded, or a file in the data folder; never activates")
@@ -134,7 +143,7 @@ def register_model(store: StoreDep, settings: SettingsDep,
             raise _refused(exc, ("body", "model")) from None
     with store() as s:
         active = registry.active_id(s)
-    response = json_response(ModelInfo(**_info(row, active)).model_dump(mode="json"), 201 if created else 200)
+    response = json_response(RegisteredModel(**_info(row, active)).model_dump(mode="json"), 201 if created else 200)
     response.headers["Location"] = f"/v1/models/{row.id}"
     return response
 
@@ -181,7 +190,8 @@ def _switch(store, change) -> dict:
         return {"active": a.model_id, "previous": previous, "activated_at": a.activated_at, "reason": a.reason}
 
 
-@router.post("/rollback", response_model=ActivationAnswer, dependencies=[AdminDep], responses={**_ADMIN, **_ERRORS},
+@router.post("/rollback", response_model=ActivationAnswer, dependencies=[AdminDep], operation_id="rollbackModel",
+             responses={**_ADMIN, **_ERRORS, 200: {"links": _links("$response.body#/previous")}},
              summary="Re-activate the model active before the current one")
 def rollback(store: StoreDep) -> dict:
     try:
@@ -191,7 +201,9 @@ def rollback(store: StoreDep) -> dict:
 
 
 @router.post("/{model_id}/activate", response_model=ActivationAnswer, dependencies=[AdminDep],
-             responses={**_ADMIN, **_ERRORS}, summary="Make a model the active one (served by every worker within 1 s)")
+             operation_id="activateModel",
+             responses={**_ADMIN, **_ERRORS, 200: {"links": _links("$response.body#/previous")}},
+             summary="Make a model the active one (served by every worker within 1 s)")
 def activate(model_id: ModelId, store: StoreDep) -> dict:
     try:
         return _switch(store, lambda s: registry.activate(s, model_id))
@@ -199,7 +211,8 @@ def activate(model_id: ModelId, store: StoreDep) -> dict:
         raise _refused(exc, ("path", "model_id")) from None
 
 
-@router.delete("/{model_id}", response_model=ModelInfo, dependencies=[AdminDep], responses={**_ADMIN, **_ERRORS},
+@router.delete("/{model_id}", response_model=RegisteredModel, dependencies=[AdminDep], operation_id="archiveModel",
+               responses={**_ADMIN, **_ERRORS},
                summary="Archive a model (the active one is refused)")
 def archive(model_id: ModelId, store: StoreDep) -> dict:
     try:
