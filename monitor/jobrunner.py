@@ -195,6 +195,16 @@ def spawn(args: list[str], log_file: Path | None = None, inherit_output: bool = 
             out.close()
 
 
+def stop(child: subprocess.Popen, timeout_s: float = 30.0) -> None:
+    """SIGTERM (an ``epg`` command stops as on Ctrl-C, its finished work kept), a kill after ``timeout_s``."""
+    child.terminate()
+    try:
+        child.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
+
+
 class _Lost(Exception):
     """The lease went to another runner: stop without writing."""
 
@@ -249,12 +259,7 @@ class _Run:
                     self.beat(progress() if progress else 0.0)
         finally:
             if child.poll() is None:  # lost, cancelled or stopped: the child stops as on Ctrl-C, keeping its work
-                child.terminate()
-                try:
-                    child.wait(timeout=30)
-                except subprocess.TimeoutExpired:
-                    child.kill()
-                    child.wait()
+                stop(child)
         if code != 0:
             lines = [line for line in self.tail().split("\n") if line.strip()]
             raise RuntimeError(f"epg {args[0]} exited {code}: {lines[-1] if lines else 'no output'}")

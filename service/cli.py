@@ -44,6 +44,7 @@ def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from monitor.cli import load_settings
+    from monitor.jobrunner import stop
     from service.logs import log_config
     from service.settings import Settings
 
@@ -62,7 +63,7 @@ def _serve(args: argparse.Namespace) -> int:
         pass
     finally:
         if runner is not None:
-            _stop(runner)
+            stop(runner)  # a job in hand goes back to the queue
     return 0
 
 
@@ -72,18 +73,6 @@ def _start_runner():
     from monitor.jobrunner import spawn
 
     return spawn(["worker"], log_file=None, inherit_output=True)
-
-
-def _stop(proc) -> None:
-    """SIGTERM (a job in hand goes back to the queue), then a kill after 30 s."""
-    import subprocess
-
-    proc.terminate()
-    try:
-        proc.wait(timeout=30)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
 
 
 def spec_text() -> str:

@@ -19,7 +19,7 @@ MAX_EXAMPLES = 15  # per operation and phase: a few minutes on this machine
 
 @pytest.fixture(scope="module")
 def admin_server():
-    s = Server(workers=1, env={"EPG_API_KEY": KEY, "EPG_JOB_RUNNER": "false"})
+    s = Server(workers=1, timeout_s=600, env={"EPG_API_KEY": KEY, "EPG_JOB_RUNNER": "false"})
     yield s
     s.stop()
 

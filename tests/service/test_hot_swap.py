@@ -39,7 +39,7 @@ def _switch(client: httpx.Client, path: str) -> tuple[float, str]:
 
 
 def test_activate_and_roll_back_under_load(window, tmp_path):
-    server = Server(workers=2, env={"EPG_API_KEY": KEY["X-API-Key"]})
+    server = Server(workers=2, timeout_s=600, env={"EPG_API_KEY": KEY["X-API-Key"]})
     try:
         client = httpx.Client(base_url=server.url, timeout=60.0)
         old = client.get("/v1/models").json()["active"]

@@ -54,7 +54,7 @@ def _state_in_store(data: Path, job_id: str, timeout_s: float = 60.0) -> str:
 def test_a_killed_server_s_job_is_resumed_by_the_next(tmp_path: Path):
     data = tmp_path / "data"
     env = {"EPG_API_KEY": KEY["X-API-Key"], "EPG_DATA_DIR": str(data), "EPG_JOB_BEAT_S": "1"}
-    first = Server(workers=1, env=env)
+    first = Server(workers=1, timeout_s=600, env=env)
     t0 = time.monotonic()
     with httpx.Client(base_url=first.url, timeout=60.0) as c:
         default = c.get("/v1/models").json()["active"]
@@ -71,7 +71,7 @@ def test_a_killed_server_s_job_is_resumed_by_the_next(tmp_path: Path):
     points = data / "datasets"
     [folder] = list(points.iterdir())
     done_before = len(list((folder / "points").glob("*.json")))
-    second = Server(workers=1, env=env)
+    second = Server(workers=1, timeout_s=600, env=env)
     try:
         with httpx.Client(base_url=second.url, timeout=60.0) as c:
             job = _wait(c, job_id, lambda j: j["state"] in ("succeeded", "failed", "cancelled"))

@@ -18,14 +18,6 @@ from monitor.store.tables import JobRow
 pytestmark = pytest.mark.db
 
 
-@pytest.fixture
-def store(store_url):
-    engine = db.engine_for(store_url)
-    db.upgrade(engine)
-    yield db.sessions(engine)
-    engine.dispose()
-
-
 def _submit(store, n=1) -> list[str]:
     with store.begin() as s:
         return [jobs.submit(s, "dataset", {"dataset": {"points": k + 1}}).id for k in range(n)]

@@ -10,17 +10,9 @@ from model_variants import pickled, untrusted, variant
 from monitor.model_card import read_card
 from monitor.models import DEFAULT_MODEL
 from monitor.serving import card_path
-from monitor.store import db, registry
+from monitor.store import registry
 
 pytestmark = pytest.mark.db
-
-
-@pytest.fixture
-def store(store_url):
-    engine = db.engine_for(store_url)
-    db.upgrade(engine)
-    yield db.sessions(engine)
-    engine.dispose()
 
 
 def _state(store, data_dir):
