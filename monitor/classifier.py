@@ -232,7 +232,10 @@ def _proba(estimator: BaseEstimator, X: np.ndarray) -> np.ndarray:
 
     forest = flat_forest(booster)
     p = forest.predict(X) if forest is not None else np.reshape(booster.predict(X, num_threads=1), (X.shape[0], -1))
-    return np.hstack([1.0 - p, p]) if p.shape[1] == 1 else p
+    if p.shape[1] > 1:
+        return p
+    # one column: a binary model's P(second class), or a model fitted on one class (a small dataset's fold)
+    return np.hstack([1.0 - p, p]) if len(estimator.classes_) == 2 else np.ones_like(p)
 
 
 def make_model(estimator: BaseEstimator | None = None, *, min_probability: float = 0.5, seed: int = 0) -> Pipeline:
