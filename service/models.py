@@ -1,11 +1,12 @@
 """The served model behind one object, which the routes reach only through :mod:`service.deps`: the store's active
 version, hot-swapped.
 
-Each worker watches the store's active version (a read every :data:`POLL_S`, so a worker serves a version at
-most about a second after another was activated, however many workers or replicas there are) and, when it
-changed, loads the new model in a thread — off the event loop, which goes on answering with the old one — then
-swaps it in with one assignment. A request holds the :class:`~monitor.serving.ServedModel` it started with, so
-requests in flight finish on the old model, and each answer names the version (the registry id) that produced it.
+Each worker watches the store's active version (a read every :data:`POLL_S`, so a worker serves a version well
+within a second after it was activated, however many workers or replicas there are) and, when it changed, loads
+the new model in a thread — off the event loop, which goes on answering with the old one — then swaps it in with
+one assignment (the newest registration and the rollback's target are loaded beforehand). A request holds the
+:class:`~monitor.serving.ServedModel` it started with, so requests in flight finish on the old model, and each
+answer names the version (the registry id) that produced it.
 """
 
 from __future__ import annotations
@@ -22,8 +23,9 @@ from monitor.store import registry
 
 log = logging.getLogger("service.models")
 
-#: how often a worker reads the active version, s: the new one is served within this and its load (0.2 s)
-POLL_S = 0.5
+#: how often a worker reads the active version, s: a new one is served within this (it is loaded beforehand when
+#: it is the newest registration or the rollback's target; else add its load, 0.2 s for the shipped model)
+POLL_S = 0.25
 
 
 class ModelNotReady(Exception):
@@ -39,7 +41,7 @@ class ModelSlot:
         self.sessions: sessionmaker[Session] | None = None
         self._served: ServedModel | None = None
         self._error = "not loaded yet"
-        self._loaded: dict[str, ServedModel] = {}  # the last two versions: a rollback swaps back at once
+        self._loaded: dict[str, ServedModel] = {}  # the served version and the likely next ones, by id
 
     def attach(self, sessions: sessionmaker[Session], default_model: Path) -> None:
         """Open on the store (at start-up): register and activate ``default_model`` if no model ever was, then
@@ -52,30 +54,35 @@ class ModelSlot:
             log.error(self._error)
         self._sync()
 
-    def _active_id(self) -> str | None:
-        with self.sessions() as s:
-            return registry.active_id(s)
+    def _load(self, model_id: str) -> ServedModel | None:
+        """A version from this worker's cache or the store; None (logged) when it fails to load."""
+        if (served := self._loaded.get(model_id)) is not None:
+            return served
+        try:
+            with self.sessions() as s:
+                return registry.load(self.data_dir, registry.get(s, model_id))
+        except (ValueError, OSError) as exc:
+            self._error = f"model {model_id}: {exc}"
+            log.error("%s; still serving %s", self._error, self._served.version if self._served else "nothing")
+            return None
 
     def _sync(self) -> None:
-        """Read the active version and, if it is not the one served, load and swap it in (blocking: run in a
-        thread from the event loop). A model that fails to load leaves the one served in place, logged."""
-        active = self._active_id()
-        if active is None or (self._served is not None and self._served.version == active):
-            return
-        served = self._loaded.get(active)
-        if served is None:
-            try:
-                with self.sessions() as s:
-                    served = registry.load(self.data_dir, registry.get(s, active))
-            except (ValueError, OSError) as exc:
-                self._error = f"active model {active}: {exc}"
-                log.error("%s; still serving %s", self._error, self._served.version if self._served else "nothing")
-                return
-            self._loaded = {k: v for k, v in self._loaded.items() if self._served and k == self._served.version}
-            self._loaded[active] = served
-        previous, self._served = self._served, served
-        log.info("serving model %s version %s (hash %s)%s", served.name, served.version, served.hash[:16],
-                 f", was {previous.version}" if previous else "")
+        """Read the active version and, if it is not the one served, load and swap it in; then keep the likely
+        next ones loaded (the newest registration, the rollback's target), so that their activation is only a
+        swap. Blocking: run in a thread from the event loop. A model that fails to load leaves the one served in
+        place, logged."""
+        with self.sessions() as s:
+            active, upcoming = registry.active_id(s), registry.likely_next(s)
+        if active is not None and (self._served is None or self._served.version != active):
+            if (served := self._load(active)) is not None:
+                previous, self._served = self._served, served
+                log.info("serving model %s version %s (hash %s)%s", served.name, served.version, served.hash[:16],
+                         f", was {previous.version}" if previous else "")
+        keep = {m.version: m for m in ([self._served] if self._served else [])}
+        for model_id in upcoming:
+            if model_id not in keep and (served := self._load(model_id)) is not None:
+                keep[model_id] = served
+        self._loaded = keep
 
     async def watch(self) -> None:
         """Follow the store's active version until cancelled (a task of the worker's lifespan)."""

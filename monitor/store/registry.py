@@ -155,11 +155,25 @@ def rollback(s: Session) -> ActivationRow:
     rows = history(s)
     if not rows:
         raise RegistryError(409, "no model has been activated yet")
-    current = rows[0].model_id
+    if (target := _rollback_target(s, rows)) is None:
+        raise RegistryError(409, f"model {rows[0].model_id} is the only one ever active: nothing to roll back to")
+    return activate(s, target, "rollback")
+
+
+def _rollback_target(s: Session, rows: list[ActivationRow]) -> str | None:
+    current = rows[0].model_id if rows else None
     for a in rows[1:]:
         if a.model_id != current and get(s, a.model_id).state != "archived":
-            return activate(s, a.model_id, "rollback")
-    raise RegistryError(409, f"model {current} is the only one ever active: nothing to roll back to")
+            return a.model_id
+    return None
+
+
+def likely_next(s: Session) -> list[str]:
+    """The models likely to be activated next — the rollback's target and the newest registration — which a
+    server keeps loaded so that their activation is a swap."""
+    newest = s.scalar(sa.select(ModelRow.id).where(ModelRow.state != "archived")
+                      .order_by(ModelRow.created_at.desc(), ModelRow.id.desc()).limit(1))
+    return [m for m in dict.fromkeys((_rollback_target(s, history(s, 50)), newest)) if m is not None]
 
 
 def archive(s: Session, model_id: str) -> ModelRow:

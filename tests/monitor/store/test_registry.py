@@ -42,12 +42,14 @@ def test_register_activate_rollback_archive(store, tmp_path):
     assert not created_again and again.id == row.id
     with store.begin() as s:
         assert registry.active_id(s) == default  # registering never activates
+        assert registry.likely_next(s) == [row.id]  # the newest registration: kept loaded by the servers
         with pytest.raises(registry.RegistryError, match="active model") as e:
             registry.archive(s, default)
         assert e.value.status == 409
         registry.activate(s, row.id)
     with store.begin() as s:
         assert registry.active_id(s) == row.id
+        assert registry.likely_next(s) == [default, row.id]  # the rollback's target, the newest registration
         assert registry.rollback(s).model_id == default
     with store.begin() as s:
         assert registry.active_id(s) == default
