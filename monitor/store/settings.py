@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import Field
+from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from monitor.store.db import default_url
@@ -22,6 +22,13 @@ class StoreSettings(BaseSettings):
     job_lease_s: float = Field(30.0, gt=0, description="a job runner's lease: another may reclaim a job after it")
     job_beat_s: float = Field(2.0, gt=0, description="a runner's heartbeat (progress, log tail, cancel) period")
     job_poll_s: float = Field(1.0, gt=0, description="how often an idle runner looks for a queued job")
+
+    @model_validator(mode="after")
+    def _beat_within_lease(self) -> StoreSettings:
+        if self.job_beat_s >= self.job_lease_s:
+            raise ValueError(f"job_beat_s {self.job_beat_s} must be under job_lease_s {self.job_lease_s} (a runner "
+                             "renews its lease with each heartbeat)")
+        return self
 
     @property
     def store_url(self) -> str:
