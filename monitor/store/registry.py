@@ -4,7 +4,9 @@ A model is registered from a ``.skops`` file and its card only after both load â
 types (:func:`monitor.classifier.load_model`, never pickle), the card naming that very model (its
 ``model_hash``), rate, window and asset â€” from a private temporary copy in ``<data_dir>/models/``; only then is
 the copy renamed to ``<sha256>.skops`` (atomic) and the row written, so a file that fails leaves the registry as
-it was. The id, the version every answer names, is the file's sha256 (first 12 hex digits). Registering never
+it was. The id, the version every answer names, is the first 12 hex digits of the model's canonical hash (the
+card's ``model_hash``, :func:`monitor.classifier.model_hash`: equal for equal fits, so the shipped model keeps the
+version ``epg classify`` gives it, and a re-saved file of the same model is the same model). Registering never
 activates: the active model is the newest :class:`~monitor.store.tables.ActivationRow`, and activating or rolling
 back appends one, so the history is never rewritten.
 """
@@ -84,21 +86,21 @@ def register(sessions: sessionmaker[Session], data_dir: Path, model_file: Path, 
         except ValueError as exc:
             raise RegistryError(422, f"model refused: {exc}") from None
         check_served(served)
-        sha = file_sha256(tmp)
+        sha, model_id = file_sha256(tmp), str(card["model_hash"])[:12]
         with sessions() as s:
-            if (row := s.scalar(sa.select(ModelRow).where(ModelRow.sha256 == sha))) is not None:
+            if (row := s.get(ModelRow, model_id)) is not None:
                 return row, False
         final = folder / f"{sha}.skops"
         os.replace(card_path(tmp), card_path(final))  # card first: a model file present always has its card
         os.replace(tmp, final)
-        row = ModelRow(id=sha[:12], name=name or str(card.get("name") or Path(model_file).stem), sha256=sha,
+        row = ModelRow(id=model_id, name=name or str(card.get("name") or Path(model_file).stem), sha256=sha,
                        path=f"{MODELS}/{final.name}", card=card, scores=scores or {})
         try:
             with sessions.begin() as s:
                 s.add(row)
-        except IntegrityError:  # registered meanwhile by another process: the same file, the same row
+        except IntegrityError:  # registered meanwhile by another process: the same model, the same row
             with sessions() as s:
-                return s.scalar(sa.select(ModelRow).where(ModelRow.sha256 == sha)), False
+                return s.get(ModelRow, model_id), False
         return row, True
     finally:
         tmp.unlink(missing_ok=True)

@@ -65,7 +65,8 @@ class SpectrumRow(Base):
 
 class ModelRow(Base):
     """A registered classifier: its ``.skops`` file (in the data folder's ``models/``, by content hash) and card.
-    ``id`` is the version every answer names (the file's sha256, first 12 hex digits)."""
+    ``id`` is the version every answer names (the model's canonical hash, ``card["model_hash"]``, first 12 hex
+    digits); ``sha256`` the file's."""
 
     __tablename__ = "models"
     id: Mapped[str] = mapped_column(sa.String(64), primary_key=True)

@@ -26,7 +26,7 @@ def test_the_shipped_model_is_registered_and_active_at_first_start(store, tmp_pa
     assert registry.ensure_default(store, tmp_path, DEFAULT_MODEL) == first
     with store() as s:
         [row] = registry.list_models(s)
-        assert registry.active_id(s) == row.id == first == row.sha256[:12]
+        assert registry.active_id(s) == row.id == first == read_card(card_path(DEFAULT_MODEL))["model_hash"][:12]
         assert [a.reason for a in registry.history(s)] == ["default"]
         assert (tmp_path / row.path).is_file() and card_path(tmp_path / row.path).is_file()
         served = registry.load(tmp_path, row)
