@@ -1,6 +1,7 @@
 """Hot-swap against a real ``epg serve --workers 2``: a client loop classifies while a second model is activated
 and rolled back; no request fails, every answer names one of the two versions, and each switch reaches every
-answer within 1 s (connections are not reused, so the requests spread over both workers)."""
+request that arrives 1 s after it (connections are not reused, so the requests spread over both workers). A
+request's arrival is its answer's receipt less the latency the answer reports (counted from its arrival)."""
 
 from __future__ import annotations
 
@@ -26,8 +27,11 @@ def _classify_loop(url: str, body: bytes, params: dict, stop: threading.Event, o
             sent = time.monotonic()
             try:
                 r = client.post("/v1/classify", content=body, params=params, headers={"Content-Type": BINARY_TYPE})
-                version = r.json()["model"]["version"] if r.status_code == 200 else None
-                out.append((sent, time.monotonic(), r.status_code, version))
+                received = time.monotonic()
+                a = r.json() if r.status_code == 200 else None
+                # when the server took the request up: its answer's latency counts from the request's arrival
+                arrived = received - a["latency_ms"] / 1e3 if a else received
+                out.append((sent, arrived, r.status_code, a["model"]["version"] if a else None))
             except httpx.HTTPError as exc:
                 out.append((sent, time.monotonic(), repr(exc), None))
 
@@ -68,13 +72,17 @@ def test_activate_and_roll_back_under_load(window, tmp_path):
         server.stop()
     failed = [a for a in answers if a[2] != 200]
     versions = {a[3] for a in answers}
-    # the latest request sent after a switch that still got the version before it: the switch's lag
-    lag_new = max((a[0] - activated for a in answers if activated < a[0] < rolled_back and a[3] == old), default=0)
-    lag_old = max((a[0] - rolled_back for a in answers if a[0] > rolled_back and a[3] == new), default=0)
+    # the latest request that reached a worker after a switch and still got the version before it: the lag
+    # (by the client's send time too, which adds the connection's set-up and queueing on a loaded machine)
+    def lag(at: float, until: float, stale: str, when: int) -> float:
+        return max((a[when] - at for a in answers if at < a[when] < until and a[3] == stale), default=0.0)
+
+    lag_new, lag_old = lag(activated, rolled_back, old, 1), lag(rolled_back, float("inf"), new, 1)
     print(f"hot-swap: {len(answers)} requests over {CLIENTS} clients, {len(failed)} failed; versions "
-          f"{sorted(versions)}; old version answered up to {lag_new:.2f} s after the activation, the rolled-back "
-          f"one up to {lag_old:.2f} s after the rollback")
+          f"{sorted(versions)}; the old version answered requests arriving up to {lag_new:.2f} s after the "
+          f"activation (sent up to {lag(activated, rolled_back, old, 0):.2f} s after), the rolled-back one up to "
+          f"{lag_old:.2f} s after the rollback (sent {lag(rolled_back, float('inf'), new, 0):.2f} s)")
     assert not failed, failed[:5]
     assert versions == {old, new}
     assert lag_new <= SWITCH_S and lag_old <= SWITCH_S
-    assert any(a[3] == new for a in answers if a[0] > activated + SWITCH_S and a[1] < rolled_back)
+    assert any(a[3] == new for a in answers if a[1] > activated + SWITCH_S and a[1] < rolled_back)
