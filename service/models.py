@@ -67,17 +67,22 @@ class ModelSlot:
             return None
 
     def _sync(self) -> None:
-        """Read the active version and, if it is not the one served, load and swap it in; then keep the likely
-        next ones loaded (the newest registration, the rollback's target), so that their activation is only a
-        swap. Blocking: run in a thread from the event loop. A model that fails to load leaves the one served in
-        place, logged."""
+        """Read the active version and, if it is not the one served, load (unless preloaded) and swap it in.
+        Blocking: run in a thread from the event loop. A model that fails to load leaves the one served in place,
+        logged."""
         with self.sessions() as s:
-            active, upcoming = registry.active_id(s), registry.likely_next(s)
+            active = registry.active_id(s)
         if active is not None and (self._served is None or self._served.version != active):
             if (served := self._load(active)) is not None:
                 previous, self._served = self._served, served
                 log.info("serving model %s version %s (hash %s)%s", served.name, served.version, served.hash[:16],
                          f", was {previous.version}" if previous else "")
+
+    def _preload(self) -> None:
+        """Keep the likely next versions loaded (the newest registration, the rollback's target), so that their
+        activation is only a swap; in a thread of its own, so that a slow load never delays :meth:`_sync`."""
+        with self.sessions() as s:
+            upcoming = registry.likely_next(s)
         keep = {m.version: m for m in ([self._served] if self._served else [])}
         for model_id in upcoming:
             if model_id not in keep and (served := self._load(model_id)) is not None:
@@ -85,13 +90,21 @@ class ModelSlot:
         self._loaded = keep
 
     async def watch(self) -> None:
-        """Follow the store's active version until cancelled (a task of the worker's lifespan)."""
+        """Follow the store's active version until cancelled (a task of the worker's lifespan), and preload."""
+        preload = asyncio.create_task(self._every(self._preload, 4 * self.poll_s))
+        try:
+            await self._every(self._sync, self.poll_s)
+        finally:
+            preload.cancel()
+
+    @staticmethod
+    async def _every(step, period_s: float) -> None:
         while True:
-            await asyncio.sleep(self.poll_s)
+            await asyncio.sleep(period_s)
             try:
-                await asyncio.to_thread(self._sync)
+                await asyncio.to_thread(step)
             except SQLAlchemyError as exc:  # the store unreachable for a moment: go on with the model served
-                log.error("reading the active model version: %s", exc)
+                log.error("reading the registry: %s", exc)
 
     @property
     def ready(self) -> bool:

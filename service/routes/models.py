@@ -110,6 +110,7 @@ def get_model(model_id: ModelId, store: StoreDep) -> dict:
 
 @router.post("", status_code=201, response_model=RegisteredModel, dependencies=[AdminDep], operation_id="registerModel",
              responses={**_ADMIN, 201: {"links": _links("$response.body#/id")},
+                        400: {"model": NativeError, "description": "a malformed multipart body"},
                         200: {"model": RegisteredModel, "description": "this file was registered already",
                               "links": _links("$response.body#/id")},
                         422: {"model": NativeError, "description": "the file or card fails its check (the "

@@ -76,8 +76,8 @@ def test_a_killed_server_s_job_is_resumed_by_the_next(tmp_path: Path):
         with httpx.Client(base_url=second.url, timeout=60.0) as c:
             job = _wait(c, job_id, lambda j: j["state"] in ("succeeded", "failed", "cancelled"))
             finished_at = time.monotonic()
-            log = job["log_tail"]
-            assert job["state"] == "succeeded", (job["error"], log)
+            log = (data / "jobs" / job_id / "log.txt").read_text()  # the whole log (the answer has its tail)
+            assert job["state"] == "succeeded", (job["error"], job["log_tail"])
             assert log.count("claimed by") == 2 and "queued again" in log, log
             computed = [int(n) for n in re.findall(r"(\d+) points computed", log)]
             assert computed and computed[-1] == DATASET["points"] - done_before, (computed, done_before, log)
