@@ -18,7 +18,7 @@ from pydantic.json_schema import models_json_schema
 from monitor.store import db
 from service import __version__, errors
 from service.models import ModelSlot
-from service.routes import classify, health, inference
+from service.routes import classify, dashboard, health, inference
 from service.schemas import BatchRequest, InferRequest, WindowRequest
 from service.settings import Settings
 
@@ -47,8 +47,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.models = ModelSlot(settings.model_path)
     errors.install(app)
-    for module in (classify, inference, health):
+    for module in (classify, inference, health, dashboard):
         app.include_router(module.router)
+    app.mount(dashboard.PREFIX, dashboard.static, name="dashboard")
     app.openapi = lambda: openapi(app)
     return app
 

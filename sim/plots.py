@@ -1,7 +1,7 @@
 """Figures: the paper's four panels (phase, time, spectrum, Poincaré) plus the stator-current spectrum.
 
-Headless: the Agg backend is selected here, before pyplot is imported. ``REGIME_COLORS`` is the project's one
-colour per regime (Okabe–Ito, colour-blind safe); every figure that colours by regime uses it.
+Headless: the Agg backend is selected here, before pyplot is imported. ``REGIME_COLORS`` (:mod:`sim.colors`) is the
+project's one colour per regime (Okabe–Ito, colour-blind safe); every figure that colours by regime uses it.
 """
 
 from __future__ import annotations
@@ -14,16 +14,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from sim.colors import REGIME_COLORS  # noqa: E402
 from sim.simulate import SimulationResult, summary  # noqa: E402
 from sim.spectrum import spectrum_db  # noqa: E402
-
-REGIME_COLORS = {
-    "periodic": "#0072B2",
-    "quasi_periodic": "#E69F00",
-    "chaotic": "#D55E00",
-    "uncertain": "#999999",
-    "unknown": "#000000",
-}
 
 
 def four_panel(result: SimulationResult, path: Path, *, planet: int | None = None,
