@@ -106,13 +106,16 @@ async function renderDetail() {
   const s = assetSummary({ id: selected, ...a });
   $("detail-regime").replaceChildren(s.regime ? chip(s.regime, s.status) : chip("unknown", "no windows yet"));
   const verdict = a.verdict || {};
+  const change = a.last_regime_change;
   facts($("detail-facts"), [
     ["Last window", s.time ? `${time(s.time)} (${ago(s.time)})` : ""],
-    ["Verdict", verdict.regime ? `${regimeWord(verdict.regime)} over the last ${verdict.windows ?? "?"} windows`
-      + (verdict.share !== undefined ? ` (${Math.round(100 * verdict.share)} %)` : "") : ""],
-    ["Last regime change", a.last_change ? `${time(a.last_change)} (${ago(a.last_change)})` : ""],
-    ["Machine", a.preset || (a.spec && a.spec.preset) || ""],
-    ["Model", (a.model_version || (a.latest && a.latest.model_version)) || ""],
+    ["Verdict", verdict.windows ? `${regimeWord(verdict.regime)} over the last ${verdict.windows} windows`
+      + (verdict.share !== null && verdict.share !== undefined ? ` (${Math.round(100 * verdict.share)} % of the classified)`
+        : " (none classified)") : ""],
+    ["Last regime change", change ? `${time(change.time)} (${ago(change.time)}), ${regimeWord(change.from)} → `
+      + `${regimeWord(change.to)}` : verdict.windows ? "none in the stored history" : ""],
+    ["Machine", (a.spec && a.spec.preset) || a.preset || ""],
+    ["Model version", (a.latest && a.latest.model_version) || ""],
   ]);
   renderTimeline(history);
   renderSpectrum(spec);
@@ -129,11 +132,27 @@ function renderTimeline(res) {
   charts.timeline.update(points);
 }
 
-// The decisive lines, as [{name, freq_hz, level_db}] from an object keyed by name or a list.
+// The decisive lines of a stored spectrum (monitor.store.history.spectrum_of): the fundamental and each
+// f_s ± r·f_mesh line the features measured, the one the reported period rests on flagged, and the noise floor.
 function decisiveLines(lines) {
-  const pairs = Array.isArray(lines) ? lines.map((v) => [v.name || v.line, v]) : Object.entries(lines || {});
-  return pairs.map(([name, v]) => (typeof v === "number" ? { name, freq_hz: v }
-    : { name, freq_hz: v.freq_hz ?? v.frequency_hz, level_db: v.level_db })).filter((l) => Number.isFinite(l.freq_hz));
+  const out = [];
+  if (!lines) return { marks: out, floorDb: null };
+  if (Number.isFinite(lines.fundamental_hz)) out.push({ name: "f_s", freq_hz: lines.fundamental_hz, level_db: 0, key: true });
+  for (const s of lines.sidebands || []) {
+    out.push({ name: `f_s ${s.side === "+" ? "+" : "−"} ${ratioText(s.ratio)}f_m`, freq_hz: s.freq_hz, level_db: s.level_db,
+      key: Boolean(s.period) });
+  }
+  const floorDb = Number.isFinite(lines.noise_floor_db) ? lines.noise_floor_db : null;
+  return { marks: out.filter((l) => Number.isFinite(l.freq_hz)).sort((a, b) => a.freq_hz - b.freq_hz), floorDb };
+}
+
+// r as the features name it (1/4, 1/3, 1/2, 2/3, 1, 2).
+function ratioText(r) {
+  for (const q of [1, 2, 3, 4, 5, 6]) {
+    const p = Math.round(r * q);
+    if (Math.abs(p / q - r) < 1e-6) return q === 1 ? (p === 1 ? "" : `${p}`) : `${p}/${q}`;
+  }
+  return num(r, 3);
 }
 
 function renderSpectrum(res) {
@@ -142,21 +161,28 @@ function renderSpectrum(res) {
     : problem(res, "Spectrum"));
   $("spectrum").hidden = !ok;
   const table = $("lines");
-  table.hidden = true;
+  $("lines-details").hidden = true;
   if (!ok) return;
-  const lines = decisiveLines(res.data.lines);
+  const { marks, floorDb } = decisiveLines(res.data.lines);
   charts.spectrum = charts.spectrum || spectrum($("spectrum"));
-  charts.spectrum.update(res.data.freq_hz, res.data.level_db, lines);
-  table.tBodies[0].replaceChildren(...lines.map((l) => {
+  charts.spectrum.update(`${selected} ${res.data.time}`, res.data.freq_hz, res.data.level_db, marks, floorDb);
+  table.tBodies[0].replaceChildren(...marks.map((l) => {
     const tr = document.createElement("tr");
-    for (const text of [l.name, `${num(l.freq_hz, 4)} Hz`, l.level_db !== undefined ? `${num(l.level_db, 3)} dB` : "—"]) {
+    if (l.key) tr.className = "key";
+    const above = Number.isFinite(l.level_db) && floorDb !== null ? `${num(l.level_db - floorDb, 3)} dB` : "—";
+    for (const text of [l.name + (l.key && l.name !== "f_s" ? " (the period's line)" : ""), `${num(l.freq_hz, 5)} Hz`,
+      Number.isFinite(l.level_db) ? `${num(l.level_db, 3)} dB` : "—", above]) {
       const td = document.createElement("td");
       td.textContent = text;
       tr.append(td);
     }
     return tr;
   }));
-  table.hidden = !lines.length;
+  $("lines-details").hidden = !marks.length;
+  const key = marks.find((l) => l.key && l.name !== "f_s");
+  $("lines-summary").textContent = `The ${marks.length} measured lines` + (key ? `; the period's line ${key.name} at `
+    + `${num(key.freq_hz, 5)} Hz` + (Number.isFinite(key.level_db) && floorDb !== null
+      ? `, ${num(key.level_db - floorDb, 3)} dB above the noise floor` : "") : "");
 }
 
 // ---- model, jobs, findings -----------------------------------------------------------------------------------
