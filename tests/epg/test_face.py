@@ -54,6 +54,8 @@ def test_the_wheel_carries_the_face_and_the_model(tmp_path):
     (wheel,) = tmp_path.glob("epg-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
     assert {"epg/cli.py", "epg/__main__.py", "monitor/models/default.skops", "monitor/models/default.card.json",
-            "sim/asset.py", "service/app.py", "service/routes/classify.py"} <= names
+            "sim/asset.py", "service/app.py", "service/routes/classify.py", "service/static/index.html",
+            "service/static/js/app.js", "service/static/vendor/uplot-1.6.32/uPlot.esm.js",
+            "service/static/vendor/uplot-1.6.32/LICENSE"} <= names
     entry = next(n for n in names if n.endswith("entry_points.txt"))
     assert "epg = epg.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()
