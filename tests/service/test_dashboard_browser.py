@@ -7,14 +7,54 @@ from __future__ import annotations
 
 import re
 
+import httpx
+import numpy as np
 import pytest
-from browser import axe_violations, launch, screenshot
+from browser import axe_violations, chart_pixels, hex_rgb, launch, screenshot
 from live_server import Server
+
+from sim.colors import REGIME_COLORS
+from sim.params import OperatingPoint
+from sim.sensor import SensorModel
+from sim.simulate import SolverOptions, simulate
 
 pytestmark = [pytest.mark.system, pytest.mark.slow]
 
 VIEWPORT = {"width": 1280, "height": 900}
 LOADED = "body[data-loaded=true]"
+ASSET = "gearbox-7"
+
+
+def regime_word(label: str) -> str:
+    return label.replace("_", "-")
+
+
+def window_bodies(run, count: int, seed: int) -> list[dict]:
+    """``count`` 1 s windows of a simulated run through 50 dB sensors and a 16-bit ADC, as JSON bodies."""
+    sensor = SensorModel(current_snr_db=50.0, voltage_snr_db=50.0, adc_bits=16)
+    return [{"current_a": w.current_a.T.tolist(), "voltage_v": w.voltage_v.T.tolist(), "fs_hz": w.fs_hz}
+            for w in sensor.windows(run.i_abc_a, run.v_ll_v, run.fs_hz, np.random.default_rng(seed), count)]
+
+
+@pytest.fixture(scope="module")
+def windows(run20k) -> dict[str, list[dict]]:
+    """Windows of a periodic point (in-phase preset, 20 kHz, after a 0.5 s transient) and of the suite's chaotic
+    one (``run20k``, MODEL.md 9)."""
+    periodic = simulate("paper", OperatingPoint(damping_ratio=0.18), duration_s=1.2, transient_s=0.5,
+                        options=SolverOptions(sample_rate_hz=20000.0))
+    return {"periodic": window_bodies(periodic, 3, 1), "chaotic": window_bodies(run20k, 3, 2)}
+
+
+def register(server: Server, asset_id: str, description: str) -> None:
+    r = httpx.put(f"{server.url}/v1/assets/{asset_id}", json={"preset": "paper", "description": description},
+                  timeout=60.0)
+    assert r.status_code in (200, 201), r.text
+
+
+def classify(server: Server, asset_id: str, body: dict) -> dict:
+    r = httpx.post(f"{server.url}/v1/classify", json={**body, "asset_id": asset_id}, timeout=60.0)
+    assert r.status_code == 200, r.text
+    return r.json()
 
 
 @pytest.fixture(scope="module")
@@ -65,3 +105,47 @@ def test_without_the_store_routes_the_page_says_so(page, dash, tmp_path):
     assert page.is_hidden("#detail") and page.is_hidden("#findings-panel")
     screenshot(page, tmp_path, "no-store-routes", full_page=True)
     assert axe_violations(page) == []
+
+
+def test_an_empty_store_says_so(page, dash, tmp_path):
+    assert httpx.get(f"{dash.url}/v1/assets", timeout=60.0).json()["items"] == []
+    page.goto(f"{dash.url}/")
+    page.wait_for_selector(LOADED)
+    assert "holds no assets yet" in page.inner_text("#assets-note")
+    assert page.is_hidden("#detail") and page.is_hidden("#findings-panel")
+    screenshot(page, tmp_path, "empty-store", full_page=True)
+    assert axe_violations(page) == []
+
+
+def test_an_asset_its_regime_timeline_and_spectrum(page, dash, windows, tmp_path):
+    """Windows classified with the asset's id show as its regime, its timeline (a point per window in the
+    regime's colour) and its latest spectrum with the decisive lines."""
+    register(dash, ASSET, "conveyor 3, north hall")
+    answers = [classify(dash, ASSET, b) for b in windows["periodic"] + windows["chaotic"]]
+    labels = {a["label"] for a in answers}
+    page.goto(f"{dash.url}/#asset={ASSET}")
+    page.wait_for_selector("#timeline canvas")
+    page.wait_for_selector("#spectrum canvas")
+    assert page.inner_text("#detail-h") == ASSET
+    last = regime_word(answers[-1]["label"])
+    assert last in page.inner_text("#detail-regime")
+    item = page.inner_text(f'button[data-asset="{ASSET}"]')
+    assert ASSET in item and last in item and "conveyor 3" in item
+    for label in labels:  # each regime the windows were given is drawn in its colour
+        assert chart_pixels(page, "#timeline", hex_rgb(REGIME_COLORS[label])) > 20, label
+    assert chart_pixels(page, "#spectrum") > 200  # the trace
+    spectrum = httpx.get(f"{dash.url}/v1/assets/{ASSET}/spectrum", timeout=60.0).json()
+    assert page.locator("#lines tbody tr").count() == 1 + len(spectrum["lines"]["sidebands"])
+    assert chart_pixels(page, "#spectrum", hex_rgb("#9b72b8")) > 20  # the lines' dashed markers
+    screenshot(page, tmp_path, "asset", full_page=True)
+    screenshot(page, tmp_path, "asset-detail", element=page.locator("#detail"))
+    assert axe_violations(page) == []
+
+
+def test_the_page_follows_the_store_without_a_reload(page, dash, windows):
+    page.goto(f"{dash.url}/#asset={ASSET}")
+    page.wait_for_selector(LOADED)
+    register(dash, "press-04", "hydraulic press, hall 2")
+    label = classify(dash, "press-04", windows["periodic"][0])["label"]
+    new = page.wait_for_selector('button[data-asset="press-04"]', timeout=20_000)
+    assert regime_word(label) in new.inner_text()

@@ -9,7 +9,9 @@ import { spectrum, timeline } from "./charts.js";
 import { REGIMES, ago, chip, facts, note, num, regimeColour, regimeWord, time } from "./format.js";
 
 const POLL_MS = 5000;
-const HISTORY_ROWS = 500;
+const MAX_ASSETS = 100; // the list's first page
+const TIMELINE_S = 3600; // the timeline's span
+const PAGES_PER_POLL = 5; // history pages (1000 rows each) read per poll while catching up
 const $ = (id) => document.getElementById(id);
 const charts = {};
 let selected = null;
@@ -43,89 +45,126 @@ function renderService(meta, ready) {
 
 // ---- assets ------------------------------------------------------------------------------------------------
 
+// The list: GET /v1/assets (machine data) and each one's summary (GET /v1/assets/{id}: latest classification,
+// verdict, last regime change), read together every poll.
+async function readAssets() {
+  const list = await get(`/v1/assets?limit=${MAX_ASSETS}`);
+  if (!list.ok) return { list, assets: [] };
+  const rows = items(list.data, "items");
+  const summaries = await Promise.all(rows.map((a) => get(`/v1/assets/${encodeURIComponent(a.id)}`)));
+  return { list, assets: rows.map((a, k) => (summaries[k].ok ? summaries[k].data : a)) };
+}
+
 function assetRow(a) {
+  const latest = a.latest;
   const li = document.createElement("li");
   const button = document.createElement("button");
   button.type = "button";
   button.className = "asset";
   button.dataset.asset = a.id;
   if (a.id === selected) button.setAttribute("aria-current", "true");
-  button.style.setProperty("--accent", regimeColour(a.regime));
+  button.style.setProperty("--accent", regimeColour(latest ? latest.regime : "unknown"));
   const name = document.createElement("span");
   name.className = "asset-name";
   name.textContent = a.id;
   const when = document.createElement("span");
   when.className = "asset-when";
-  when.textContent = a.time ? `last window ${ago(a.time)}` : "no window yet";
-  button.append(name, a.regime ? chip(a.regime, a.status !== "classified" ? a.status : "") : chip("unknown", "no data"), when);
+  when.textContent = latest ? `last window ${ago(latest.time)}` : "no window yet";
+  const regime = latest ? chip(latest.regime, latest.status !== "classified" ? latest.status : "") : chip("unknown", "no data");
+  button.append(name, regime, when);
+  if (a.description) {
+    const d = document.createElement("span");
+    d.className = "asset-when";
+    d.textContent = a.description;
+    button.append(d);
+  }
   button.addEventListener("click", () => { location.hash = `asset=${encodeURIComponent(a.id)}`; });
   li.append(button);
   return li;
 }
 
-function renderAssets(res) {
-  const list = $("assets");
-  if (!res.ok) {
-    list.replaceChildren();
-    note($("assets-note"), res.missing
+function renderAssets({ list, assets }) {
+  const ul = $("assets");
+  assetsSeen = assets;
+  if (!list.ok) {
+    ul.replaceChildren();
+    note($("assets-note"), list.missing
       ? "This service keeps no asset history (GET /v1/assets is not one of its routes): it classifies windows only."
-      : problem(res, "Assets"));
-    assetsSeen = [];
+      : problem(list, "Assets"));
     return;
   }
-  assetsSeen = items(res.data, "assets", "items").map(assetSummary);
-  note($("assets-note"), assetsSeen.length ? "" : "The store holds no assets yet. Classify a window with an "
-    + "asset_id (POST /v1/classify) or register one (PUT /v1/assets/{id}) and it appears here.");
-  list.replaceChildren(...assetsSeen.map(assetRow));
-  if (selected === null && assetsSeen.length) selected = assetsSeen[0].id;
-}
-
-// An asset as the list and the detail read it, from GET /v1/assets or /v1/assets/{id}.
-function assetSummary(a) {
-  const latest = a.latest || a.last || {};
-  return {
-    id: a.id || a.asset_id, regime: a.regime || latest.regime || latest.label, status: a.status || latest.status,
-    time: a.time || latest.time || a.last_time, raw: a,
-  };
+  note($("assets-note"), assets.length ? "" : "The store holds no assets yet. Register one (PUT /v1/assets/{id}) "
+    + "and classify its windows with its asset_id (POST /v1/classify): it appears here.");
+  ul.replaceChildren(...assets.map(assetRow));
+  if (!assets.some((a) => a.id === selected) && assets.length) selected = assets[0].id;
 }
 
 // ---- one asset -----------------------------------------------------------------------------------------------
 
+// The timeline's rows of the selected asset, kept between polls: the first poll reads the last TIMELINE_S from
+// GET /v1/assets/{id}/history (oldest first, cursor-paged), each later one only what came after the newest row.
+const timelineRows = { asset: null, rows: [], ids: new Set(), cursor: null, since: null };
+
+async function readTimeline(asset) {
+  const t = timelineRows;
+  if (t.asset !== asset) Object.assign(t, { asset, rows: [], ids: new Set(), cursor: null, since: null });
+  const from = t.since || new Date(Date.now() - TIMELINE_S * 1000).toISOString();
+  let res;
+  for (let page = 0; page < PAGES_PER_POLL; page++) {
+    const q = t.cursor ? `cursor=${encodeURIComponent(t.cursor)}` : `from=${encodeURIComponent(from)}`;
+    res = await get(`/v1/assets/${encodeURIComponent(asset)}/history?limit=1000&${q}`);
+    if (!res.ok) return res;
+    for (const r of res.data.items) {
+      if (!t.ids.has(r.id)) {
+        t.ids.add(r.id);
+        t.rows.push(r);
+      }
+    }
+    t.cursor = res.data.next_cursor;
+    if (t.rows.length) t.since = t.rows[t.rows.length - 1].time;
+    if (!t.cursor) break;
+  }
+  const cutoff = Date.now() - TIMELINE_S * 1000;
+  while (t.rows.length && new Date(t.rows[0].time).getTime() < cutoff) t.ids.delete(t.rows.shift().id);
+  return { ok: true, rows: t.rows };
+}
+
 async function renderDetail() {
   const panel = $("detail");
-  if (selected === null || !assetsSeen.some((a) => a.id === selected)) {
+  const a = assetsSeen.find((x) => x.id === selected);
+  if (!a) {
     panel.hidden = true;
     return;
   }
   panel.hidden = false;
-  const id = encodeURIComponent(selected);
-  const [one, history, spec] = await Promise.all([get(`/v1/assets/${id}`), get(`/v1/assets/${id}/history?limit=${HISTORY_ROWS}`),
-    get(`/v1/assets/${id}/spectrum`)]);
-  $("detail-h").textContent = selected;
-  const a = one.ok ? one.data : {};
-  const s = assetSummary({ id: selected, ...a });
-  $("detail-regime").replaceChildren(s.regime ? chip(s.regime, s.status) : chip("unknown", "no windows yet"));
+  const [history, spec] = await Promise.all([readTimeline(a.id), get(`/v1/assets/${encodeURIComponent(a.id)}/spectrum`)]);
+  $("detail-h").textContent = a.id;
+  const latest = a.latest;
+  $("detail-regime").replaceChildren(latest ? chip(latest.regime, latest.status) : chip("unknown", "no windows yet"));
   const verdict = a.verdict || {};
   const change = a.last_regime_change;
   facts($("detail-facts"), [
-    ["Last window", s.time ? `${time(s.time)} (${ago(s.time)})` : ""],
+    ["Last window", latest ? `${time(latest.time)} (${ago(latest.time)})` : ""],
     ["Verdict", verdict.windows ? `${regimeWord(verdict.regime)} over the last ${verdict.windows} windows`
       + (verdict.share !== null && verdict.share !== undefined ? ` (${Math.round(100 * verdict.share)} % of the classified)`
         : " (none classified)") : ""],
     ["Last regime change", change ? `${time(change.time)} (${ago(change.time)}), ${regimeWord(change.from)} → `
       + `${regimeWord(change.to)}` : verdict.windows ? "none in the stored history" : ""],
-    ["Machine", (a.spec && a.spec.preset) || a.preset || ""],
-    ["Model version", (a.latest && a.latest.model_version) || ""],
+    ["Machine", a.preset ? `preset ${a.preset}` : a.asset ? `${a.asset.planets} planets, ${a.asset.sun_teeth}/`
+      + `${a.asset.planet_teeth}/${a.asset.ring_teeth} teeth (sun/planet/ring)` : ""],
+    ["Description", a.description || ""],
+    ["Speed", latest && Number.isFinite(latest.speed_rpm) ? `${num(latest.speed_rpm, 4)} rpm (slip ${num(latest.slip, 3)})` : ""],
+    ["Current", latest && Number.isFinite(latest.current_rms_a) ? `${num(latest.current_rms_a, 3)} A RMS` : ""],
+    ["Model version", latest ? latest.model_version : ""],
   ]);
   renderTimeline(history);
   renderSpectrum(spec);
 }
 
 function renderTimeline(res) {
-  const rows = res.ok ? items(res.data, "items", "history", "rows") : [];
-  const points = rows.map((r) => ({ time: r.time, regime: r.regime || r.label })).filter((r) => r.time)
-    .sort((p, q) => new Date(p.time) - new Date(q.time));
-  note($("timeline-note"), !res.ok ? problem(res, "History") : points.length ? "" : "No classified windows yet.");
+  const points = res.ok ? res.rows : [];
+  note($("timeline-note"), !res.ok ? problem(res, "History") : points.length ? ""
+    : `No windows in the last ${TIMELINE_S / 3600} h.`);
   $("timeline").hidden = !points.length;
   if (!points.length) return;
   charts.timeline = charts.timeline || timeline($("timeline"));
@@ -187,40 +226,60 @@ function renderSpectrum(res) {
 
 // ---- model, jobs, findings -----------------------------------------------------------------------------------
 
-function renderModel(res) {
-  if (!res.ok) {
-    note($("model-note"), res.missing ? "This service has no model registry (GET /v1/models is not one of its "
-      + "routes); /v2/health/ready above says whether its model is loaded." : problem(res, "Models"));
+// The registry's active model (GET /v1/models) and its card (GET /v1/models/{id}, read again only when another
+// model becomes active).
+let cardOf = { id: null, res: null };
+
+async function readModel() {
+  const list = await get("/v1/models");
+  const active = list.ok ? list.data.active : null;
+  if (active && (cardOf.id !== active || !cardOf.res.ok)) cardOf = { id: active, res: await get(`/v1/models/${encodeURIComponent(active)}`) };
+  return { list, detail: active ? cardOf.res : null };
+}
+
+function renderModel({ list, detail }) {
+  const hide = () => {
     facts($("model"), []);
     $("card-details").hidden = true;
-    return;
+  };
+  if (!list.ok) {
+    note($("model-note"), list.missing ? "This service has no model registry (GET /v1/models is not one of its "
+      + "routes); the bar above says whether its model is loaded." : problem(list, "Models"));
+    return hide();
   }
-  const models = items(res.data, "models", "items");
-  const active = models.find((m) => m.active) || models.find((m) => m.id === res.data.active) || null;
-  note($("model-note"), active ? "" : models.length ? "No model is active." : "No model is registered.");
-  if (!active) {
-    facts($("model"), []);
-    $("card-details").hidden = true;
-    return;
+  const models = items(list.data, "models");
+  if (!list.data.active || !detail) {
+    note($("model-note"), models.length ? "No model is active." : "No model is registered.");
+    return hide();
   }
-  const card = active.card || {};
+  if (!detail.ok) {
+    note($("model-note"), problem(detail, `Model ${list.data.active}`));
+    return hide();
+  }
+  note($("model-note"), "");
+  const m = detail.data;
+  const card = m.card || {};
   const cv = (card.metrics && card.metrics.cv) || {};
+  const activation = (m.activations || [])[0];
   facts($("model"), [
-    ["Name", active.name], ["Version", active.id || active.version],
+    ["Name", m.name], ["Version", m.id],
+    ["Activated", activation ? `${time(activation.activated_at)} (${activation.reason})` : ""],
     ["Estimator", card.estimator], ["Classes", (card.classes || []).map(regimeWord).join(", ")],
     ["Window", card.window_s !== undefined ? `${card.window_s} s at ${num(card.sample_rate_hz, 4)} Hz` : ""],
     ["Cross-validated macro F1", cv.macro_f1_mean !== undefined
-      ? `${num(cv.macro_f1_mean)} ± ${num(cv.macro_f1_std, 2)} (${cv.folds} folds)` : ""],
-    ["Activated", active.activated_at ? time(active.activated_at) : ""],
+      ? `${num(cv.macro_f1_mean)} ± ${num(cv.macro_f1_std, 2)} over ${cv.folds} folds` : ""],
+    ["Registered models", models.length],
   ]);
-  const m = card.metrics || {};
+  const metrics = card.metrics || {};
   facts($("card"), [
     ["Model", card.model], ["Abstains below", card.min_probability !== undefined ? `p = ${card.min_probability}` : ""],
     ["Features", (card.features || []).length || ""],
-    ["Training windows", m.windows !== undefined ? `${m.windows} from ${m.points} operating points` : ""],
-    ["Per class", m.windows_per_class ? Object.entries(m.windows_per_class).map(([k, v]) => `${regimeWord(k)} ${v}`).join(", ") : ""],
+    ["Training windows", metrics.windows !== undefined ? `${metrics.windows} from ${metrics.points} operating points` : ""],
+    ["Per class", metrics.windows_per_class ? Object.entries(metrics.windows_per_class)
+      .map(([k, v]) => `${regimeWord(k)} ${v}`).join(", ") : ""],
     ["Dataset", card.dataset], ["Dataset hash", card.dataset_hash ? card.dataset_hash.slice(0, 16) : ""],
     ["Model hash", card.model_hash ? card.model_hash.slice(0, 16) : ""], ["Seed", card.seed],
+    ["Scores", m.scores && Object.keys(m.scores).length ? Object.keys(m.scores).join(", ") : ""],
     ["Libraries", card.libraries ? Object.entries(card.libraries).map(([k, v]) => `${k} ${v}`).join(", ") : ""],
   ]);
   $("card-details").hidden = false;
@@ -302,8 +361,8 @@ function renderFindings(res) {
 let failures = 0;
 
 async function refresh() {
-  const [meta, ready, assets, models, jobs, findings] = await Promise.all(
-    ["/v2", "/v2/health/ready", "/v1/assets", "/v1/models", "/v1/jobs", "/v1/findings"].map(get));
+  const [meta, ready, assets, models, jobs, findings] = await Promise.all([
+    get("/v2"), get("/v2/health/ready"), readAssets(), readModel(), get("/v1/jobs"), get("/v1/findings")]);
   renderService(meta, ready);
   renderAssets(assets);
   await renderDetail();
