@@ -24,6 +24,10 @@ class StoreSettings(BaseSettings):
     history_max_windows: int | None = Field(100_000, ge=1, description="most classifications kept per asset, the "
                                                                        "newest (none: no limit)")
     summary_windows: int = Field(20, ge=1, le=10_000, description="windows the asset summary's verdict is over")
+    dask_scheduler: str | None = Field(None, description="a job's dataset points on this Dask scheduler (tcp://...)")
+    job_lease_s: float = Field(30.0, gt=0, description="a job runner's lease: another may reclaim a job after it")
+    job_beat_s: float = Field(2.0, gt=0, description="a runner's heartbeat (progress, log tail, cancel) period")
+    job_poll_s: float = Field(1.0, gt=0, description="how often an idle runner looks for a queued job")
 
     @property
     def store_url(self) -> str:

@@ -30,7 +30,8 @@ _COUNT = """([selector, rgb, tol, dark]) => {
   let n = 0;
   for (let i = 0; i < d.length; i += 4) {
     if (d[i + 3] < 128) continue;
-    if (rgb) { if (Math.abs(d[i] - rgb[0]) <= tol && Math.abs(d[i + 1] - rgb[1]) <= tol && Math.abs(d[i + 2] - rgb[2]) <= tol) n++; }
+    const near = (j) => Math.abs(d[i + j] - rgb[j]) <= tol;
+    if (rgb) { if (near(0) && near(1) && near(2)) n++; }
     else if (0.299 * d[i] + 0.587 * d[i + 1] + 0.114 * d[i + 2] < dark) n++;
   }
   return n;
