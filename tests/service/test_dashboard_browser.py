@@ -75,7 +75,7 @@ def browser():
 
 @pytest.fixture(scope="module")
 def dash() -> Server:
-    s = Server(workers=1)
+    s = Server(workers=1, timeout_s=300.0)  # a loaded CI machine has taken ~2 min to start it
     yield s
     s.stop()
 
@@ -113,6 +113,12 @@ def test_an_empty_store_says_so(page, dash, tmp_path):
     page.wait_for_selector(LOADED)
     assert "holds no assets yet" in page.inner_text("#assets-note")
     assert page.is_hidden("#detail") and page.is_hidden("#findings-panel")
+    active = httpx.get(f"{dash.url}/v1/models", timeout=60.0).json()["active"]  # the served model, registered
+    model = page.inner_text("#model")
+    assert active in model and "LGBMClassifier" in model
+    page.click("#card-details summary")
+    assert "Training windows" in page.inner_text("#card")
+    assert "No dataset or training jobs" in page.inner_text("#jobs-note")
     screenshot(page, tmp_path, "empty-store", full_page=True)
     assert axe_violations(page) == []
 

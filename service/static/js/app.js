@@ -371,7 +371,7 @@ async function refresh() {
   renderFindings(findings);
   failures = meta.ok ? 0 : failures + 1;
   const live = $("live");
-  live.textContent = meta.ok ? `updated ${new Date().toLocaleTimeString([], { hour12: false })}`
+  live.textContent = meta.ok ? `updated ${new Date().toISOString().slice(11, 19)} UTC`
     : `no answer from the service (${failures} polls)`;
   document.body.dataset.loaded = "true";
 }
