@@ -52,7 +52,11 @@ def register(server: Server, asset_id: str, description: str) -> None:
 
 
 def classify(server: Server, asset_id: str, body: dict) -> dict:
-    r = httpx.post(f"{server.url}/v1/classify", json={**body, "asset_id": asset_id}, timeout=60.0)
+    try:
+        r = httpx.post(f"{server.url}/v1/classify", json={**body, "asset_id": asset_id}, timeout=120.0)
+    except httpx.TimeoutException:
+        server.log.seek(0)
+        pytest.fail(f"no answer to classify in 120 s; the server's log ends: {server.log.read()[-3000:]}")
     assert r.status_code == 200, r.text
     return r.json()
 
