@@ -74,7 +74,7 @@ function assetRow(a) {
   button.append(name, regime, when);
   if (a.description) {
     const d = document.createElement("span");
-    d.className = "asset-when";
+    d.className = "asset-desc";
     d.textContent = a.description;
     button.append(d);
   }

@@ -42,7 +42,7 @@ export function timeline(el) {
       scales: { x: { time: true }, y: { range: [-0.5, REGIMES.length - 0.5] } },
       tzDate: (ts) => uPlot.tzDate(new Date(ts * 1e3), "Etc/UTC"),
       axes: [
-        { ...AXIS, label: "time (UTC)", labelSize: 22, values: UTC_TICKS },
+        { ...AXIS, label: "time (UTC)", labelSize: 22, values: UTC_TICKS, space: 90 },
         { ...AXIS, size: 110, splits: () => REGIMES.map((_, k) => k), values: (u, ticks) => ticks.map((k) => regimeWord(REGIMES[k])) },
       ],
       series: [
@@ -102,9 +102,14 @@ export function spectrum(el) {
         ctx.moveTo(bbox.left, y);
         ctx.lineTo(bbox.left + bbox.width, y);
         ctx.stroke();
-        ctx.fillStyle = "#4b5563";
         ctx.textAlign = "right";
-        ctx.fillText("noise floor", bbox.left + bbox.width - 4 * px, y - 4 * px);
+        const label = "noise floor";
+        const w = ctx.measureText(label).width;
+        const x = bbox.left + bbox.width - 4 * px;
+        ctx.fillStyle = "rgba(255, 255, 255, 0.85)";
+        ctx.fillRect(x - w - 3 * px, y - 17 * px, w + 6 * px, 14 * px);
+        ctx.fillStyle = "#4b5563";
+        ctx.fillText(label, x, y - 6 * px);
       }
     }
     ctx.restore();
