@@ -112,12 +112,12 @@ def test_an_answer_from_a_service_is_recorded_from_its_evidence(prediction):
     served, p = prediction
     from monitor.serving import answer_of
 
-    o = Observation.of_answer(answer_of(served, p, 0.0), time=T0, source="can")
+    o = Observation.of_answer(answer_of(served, p, 0.0), time=T0, source="can", model_version="fallback")
     assert (o.current_rms_a, o.slip, o.voltage_rms_v, o.spectrum) == (p.evidence["current_rms_a"],
                                                                       p.evidence["slip"], None, None)
     assert o.model_version == served.version
     with pytest.raises(ValueError, match="source"):
-        Observation.of_answer(answer_of(served, p, 0.0), time=T0, source="mqtt")
+        Observation.of_answer(answer_of(served, p, 0.0), time=T0, source="mqtt", model_version="v")
 
 
 def test_history_pages_by_time_range_and_cursor(sessions):
@@ -205,3 +205,17 @@ def test_the_writer_counts_a_failing_store_retries_and_writes_everything_once_it
     assert counts["store_written"] == 5 and counts["store_dropped"] == 1
     with sessions() as s:
         assert len(history.history(s, "pump-1")[0]) == 5
+
+
+def test_prune_all_applies_the_age_limit_to_assets_that_no_longer_write(sessions):
+    _register(sessions)
+    _register(sessions, "fan-2")
+    now = datetime.now(UTC)
+    with sessions.begin() as s:
+        history.record(s, "pump-1", [_obs(now - timedelta(days=10)), _obs(now)], NO_LIMIT)
+        history.record(s, "fan-2", [_obs(now - timedelta(days=10 + k)) for k in range(3)], NO_LIMIT)
+    with sessions.begin() as s:
+        assert history.prune_all(s, Retention(max_age_days=5)) == 4
+    with sessions() as s:
+        assert [r.time for r in history.history(s, "pump-1")[0]] == [now]
+        assert history.history(s, "fan-2")[0] == []
