@@ -10,17 +10,9 @@ from model_variants import pickled, untrusted, variant
 from monitor.model_card import read_card
 from monitor.models import DEFAULT_MODEL
 from monitor.serving import card_path
-from monitor.store import db, registry
+from monitor.store import registry
 
 pytestmark = pytest.mark.db
-
-
-@pytest.fixture
-def store(store_url):
-    engine = db.engine_for(store_url)
-    db.upgrade(engine)
-    yield db.sessions(engine)
-    engine.dispose()
 
 
 def _state(store, data_dir):
@@ -34,7 +26,7 @@ def test_the_shipped_model_is_registered_and_active_at_first_start(store, tmp_pa
     assert registry.ensure_default(store, tmp_path, DEFAULT_MODEL) == first
     with store() as s:
         [row] = registry.list_models(s)
-        assert registry.active_id(s) == row.id == first == row.sha256[:12]
+        assert registry.active_id(s) == row.id == first == read_card(card_path(DEFAULT_MODEL))["model_hash"][:12]
         assert [a.reason for a in registry.history(s)] == ["default"]
         assert (tmp_path / row.path).is_file() and card_path(tmp_path / row.path).is_file()
         served = registry.load(tmp_path, row)
@@ -50,12 +42,14 @@ def test_register_activate_rollback_archive(store, tmp_path):
     assert not created_again and again.id == row.id
     with store.begin() as s:
         assert registry.active_id(s) == default  # registering never activates
+        assert registry.likely_next(s) == [row.id]  # the newest registration: kept loaded by the servers
         with pytest.raises(registry.RegistryError, match="active model") as e:
             registry.archive(s, default)
         assert e.value.status == 409
         registry.activate(s, row.id)
     with store.begin() as s:
         assert registry.active_id(s) == row.id
+        assert registry.likely_next(s) == [default, row.id]  # the rollback's target, the newest registration
         assert registry.rollback(s).model_id == default
     with store.begin() as s:
         assert registry.active_id(s) == default
