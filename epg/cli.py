@@ -12,6 +12,7 @@ import sys
 import threading
 
 from epg import __version__
+from epg.demo import add_commands as add_demo_commands
 from monitor.cli import add_commands as add_monitor_commands
 from monitor.ingest.cli import add_commands as add_ingest_commands
 from monitor.store.cli import add_commands as add_store_commands
@@ -33,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_ingest_commands(sub)
     add_store_commands(sub)
     add_service_commands(sub)
+    add_demo_commands(sub)
     return parser
 
 
