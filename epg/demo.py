@@ -96,20 +96,21 @@ def _run(out: Path, args: argparse.Namespace):
     from monitor.model_card import read_card
     from monitor.models import DEFAULT_MODEL
     from monitor.remote import RemoteClassifier
-    from monitor.serving import card_version
+    from monitor.serving import card_path, card_version
     from monitor.store import db
     from service.process import ServiceProcess
     from sim.asset import Asset
     from sim.scenario import load_scenario
 
     scenarios = [(asset_id, load_scenario(name), node) for asset_id, name, node in PLAN]
-    card = read_card(DEFAULT_MODEL)
+    card = read_card(card_path(DEFAULT_MODEL))
     window_s = card["window_s"]
     service = ServiceProcess(out, port=args.port, log_path=out / "service.log").start()
     try:
         with httpx.Client(base_url=service.url, timeout=30) as client:
             for asset_id, scenario, _node in scenarios:
-                r = client.put(f"/v1/assets/{asset_id}", json={"preset": scenario.preset})
+                r = client.put(f"/v1/assets/{asset_id}", json={
+                    "preset": scenario.preset, "description": f"epg demo: the {scenario.name} scenario"})
                 r.raise_for_status()
         channel = f"epg-demo-{os.getpid()}"
         remote = RemoteClassifier(service.url)
@@ -156,16 +157,29 @@ def _run(out: Path, args: argparse.Namespace):
             for (asset_id, scenario, node), sender in zip(scenarios, senders, strict=True):
                 timeline = sender.timeline()
                 mine = [r for r in results if r["asset"] == node]
-                history = client.get(f"/v1/assets/{asset_id}/history", params={"limit": 10000}).json()
                 reports.append(AssetReport(
                     asset_id, scenario.name, timeline, _windows(mine, timeline), score(mine, timeline, window_s),
-                    history=history.get("items", history) if isinstance(history, dict) else history,
-                    moments=_moments(asset_id, keeper.kept.get(node, []), timeline)))
+                    history=_history(client, asset_id), moments=_moments(asset_id, keeper.kept.get(node, []),
+                                                                         timeline)))
         summary = _summary(reports, senders, results, ingestion.stats.line())
         return write_report(out, reports, window_s, summary), summary, service
     except BaseException:
         service.stop()
         raise
+
+
+def _history(client, asset_id: str) -> list[dict]:
+    """The asset's whole stored history, page by page, as the API gives it."""
+    rows, cursor = [], None
+    while True:
+        r = client.get(f"/v1/assets/{asset_id}/history", params={"limit": 1000, **({"cursor": cursor} if cursor
+                                                                                     else {})})
+        r.raise_for_status()
+        page = r.json()
+        rows += page["items"]
+        cursor = page["next_cursor"]
+        if cursor is None:
+            return rows
 
 
 def _windows(results: list[dict], timeline: dict) -> list[tuple[float, str, str]]:
