@@ -38,6 +38,9 @@ def add_commands(sub) -> None:
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"the demo's folder (./{DEFAULT_OUT})")
     p.add_argument("--speed", type=float, default=DEFAULT_SPEED,
                    help=f"stream the scenarios this many times faster than real time ({DEFAULT_SPEED:g})")
+    p.add_argument("--scenario", action="append", metavar="NAME|FILE",
+                   help="stream these scenarios instead (a shipped name or a JSON/YAML file, docs/scenarios.md; "
+                        "repeatable, up to 15), each as asset epg-<name>")
     p.add_argument("--serve", action="store_true", help="keep the service running at the end (Ctrl-C stops it)")
     p.add_argument("--port", type=int, help="the service's port (a free one)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -100,9 +103,18 @@ def _run(out: Path, args: argparse.Namespace):
     from monitor.store import db
     from service.process import ServiceProcess
     from sim.asset import Asset
+    from sim.params import ParameterError
     from sim.scenario import load_scenario
 
-    scenarios = [(asset_id, load_scenario(name), node) for asset_id, name, node in PLAN]
+    if args.scenario:
+        if len(args.scenario) > 15:
+            raise ParameterError(f"--scenario: at most 15 (one node id each), got {len(args.scenario)}")
+        loaded = [load_scenario(spec) for spec in args.scenario]
+        scenarios = [(f"epg-{sc.name}", sc, node) for node, sc in enumerate(loaded, 1)]
+        if len({a for a, *_ in scenarios}) < len(scenarios):
+            raise ParameterError("--scenario: two scenarios share a name (each is an asset of its own)")
+    else:
+        scenarios = [(asset_id, load_scenario(name), node) for asset_id, name, node in PLAN]
     card = read_card(card_path(DEFAULT_MODEL))
     window_s = card["window_s"]
     service = ServiceProcess(out, port=args.port, log_path=out / "service.log").start()
@@ -111,7 +123,9 @@ def _run(out: Path, args: argparse.Namespace):
             for asset_id, scenario, _node in scenarios:
                 r = client.put(f"/v1/assets/{asset_id}", json={
                     "preset": scenario.preset, "description": f"epg demo: the {scenario.name} scenario"})
-                r.raise_for_status()
+                if r.status_code not in (200, 201):
+                    raise ParameterError(f"asset {asset_id} (scenario {scenario.name}): the service refused it: "
+                                         f"{r.status_code} {r.text[:300]}")
         channel = f"epg-demo-{os.getpid()}"
         remote = RemoteClassifier(service.url)
         keeper = _Keeper(remote.classify)
