@@ -90,7 +90,7 @@ def _run(out: Path, args: argparse.Namespace):
     from tqdm import tqdm
 
     from epg.report import AssetReport, write_report
-    from monitor.ingest.ingestion import Ingestion
+    from monitor.ingest.ingestion import Ingestion, warm_up_window
     from monitor.ingest.live import Monitor, bus_factory
     from monitor.ingest.recorder import recorder
     from monitor.ingest.scoring import score
@@ -127,9 +127,12 @@ def _run(out: Path, args: argparse.Namespace):
                     raise ParameterError(f"asset {asset_id} (scenario {scenario.name}): the service refused it: "
                                          f"{r.status_code} {r.text[:300]}")
         channel = f"epg-demo-{os.getpid()}"
+        asset = Asset.from_dict(card["asset"])
+        with RemoteClassifier(service.url, timeout_s=600) as first:  # the service's first call compiles: before
+            first.classify(warm_up_window(asset, card["sample_rate_hz"], window_s))  # the stream, not during it
         remote = RemoteClassifier(service.url)
         keeper = _Keeper(remote.classify)
-        ingestion = Ingestion(keeper, Asset.from_dict(card["asset"]), model_fs_hz=card["sample_rate_hz"],
+        ingestion = Ingestion(keeper, asset, model_fs_hz=card["sample_rate_hz"],
                               window_s=window_s, hop_s=HOP_S, nodes={node for *_, node in scenarios})
         on_result, ingestion.assets = recorder(db.default_url(out), {node: a for a, _, node in scenarios}, source="can",
                                                window_s=window_s, model_version=card_version(card),
@@ -158,7 +161,9 @@ def _run(out: Path, args: argparse.Namespace):
             bar.refresh()
         time.sleep(0.5)  # the last blocks through the notifier
         monitor.stop_event.set()
-        thread.join(60)
+        thread.join(600)  # the monitor's clean stop: the queued frames ingested, their windows classified
+        if thread.is_alive():
+            raise RuntimeError("the CAN monitor did not stop within 600 s of the end of the stream")
         on_result.writer.close()
         for bus in buses:
             bus.shutdown()
