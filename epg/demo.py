@@ -90,8 +90,9 @@ def _run(out: Path, args: argparse.Namespace):
     from tqdm import tqdm
 
     from epg.report import AssetReport, write_report
+    from monitor.ingest.bus import bus_factory
     from monitor.ingest.ingestion import Ingestion, warm_up_window
-    from monitor.ingest.live import Monitor, bus_factory
+    from monitor.ingest.live import Monitor
     from monitor.ingest.recorder import recorder
     from monitor.ingest.scoring import score
     from monitor.ingest.sensor import ScenarioSender
