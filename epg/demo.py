@@ -153,7 +153,8 @@ def _run(out: Path, args: argparse.Namespace):
         senders = [ScenarioSender(bus, scenario, node=node, speed=args.speed).start()
                    for bus, (_, scenario, node) in zip(buses, scenarios, strict=True)]
         total_s = sum(s.scenario.duration_s for s in senders)
-        with tqdm(total=round(total_s), unit="s", desc="streaming scenario time", disable=args.quiet) as bar:
+        with tqdm(total=round(total_s), unit="s", desc="streaming scenario time",
+                  disable=True if args.quiet else None) as bar:  # None: no bar on a non-terminal (a CI log)
             while not all(s.join(0.25) for s in senders):
                 bar.n = min(round(sum(s.stats["stream_s"] for s in senders)), bar.total)
                 bar.set_postfix(windows=len(results))
@@ -178,7 +179,7 @@ def _run(out: Path, args: argparse.Namespace):
                 timeline = sender.timeline()
                 mine = [r for r in results if r["asset"] == node]
                 reports.append(AssetReport(
-                    asset_id, scenario.name, timeline, _windows(mine, timeline), score(mine, timeline, window_s),
+                    asset_id, scenario.name, timeline, _windows(mine), score(mine, timeline, window_s),
                     history=_history(client, asset_id), moments=_moments(asset_id, keeper.kept.get(node, []),
                                                                          timeline)))
         summary = _summary(reports, senders, results, ingestion.stats.line())
@@ -202,13 +203,13 @@ def _history(client, asset_id: str) -> list[dict]:
             return rows
 
 
-def _windows(results: list[dict], timeline: dict) -> list[tuple[float, str, str]]:
-    from monitor.ingest.scoring import scenario_time
+def _windows(results: list[dict]) -> list[tuple[float, str, str]]:
+    from monitor.ingest.scoring import window_start_s
 
     out = []
     for r in results:
         p = r.get("prediction")
-        out.append((scenario_time(r["t_start_s"], timeline), p["label"] if p else "unknown",
+        out.append((window_start_s(r), p["label"] if p else "unknown",
                     p["status"] if p else "refused"))
     return out
 
@@ -221,14 +222,14 @@ def _moments(asset_id: str, kept: list, timeline: dict) -> list:
     from epg.report import Moment
     from monitor.analysis import current_spectrum, noise_floor_db, window_rows
     from monitor.features import DEFAULT_LINE_RATIOS, line_names
-    from monitor.ingest.scoring import SCORED, scenario_time
+    from monitor.ingest.scoring import SCORED, window_start_s
 
     chosen, seen = [], set()
     for s in timeline["stretches"]:
         if s.get("regime") not in SCORED or s["regime"] in seen or s.get("holds_from_s") is None:
             continue
         inside = [(r, w) for r, w in kept if w is not None and r.get("prediction")
-                  and s["holds_from_s"] <= scenario_time(r["t_start_s"], timeline) <= s["end_s"] - 1.0]
+                  and s["holds_from_s"] <= window_start_s(r) <= s["end_s"] - 1.0]
         if not inside:
             continue
         seen.add(s["regime"])
@@ -243,7 +244,7 @@ def _moments(asset_id: str, kept: list, timeline: dict) -> list:
                 for name, f in zip(line_names(ratio), (abs(f0 - ratio * fm), f0 + ratio * fm), strict=True):
                     if ev.get(name) is not None:
                         lines_hz[name], lines_db[name] = f, ev[name]
-        chosen.append(Moment(asset_id, scenario_time(r["t_start_s"], timeline), s["regime"],
+        chosen.append(Moment(asset_id, window_start_s(r), s["regime"],
                              r["prediction"]["label"], r["prediction"]["status"],
                              np.arange(level.size) * spec.df_hz, level, lines_hz, lines_db,
                              noise_floor_db(spec, w.fs_hz)))

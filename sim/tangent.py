@@ -14,7 +14,7 @@ identity: the tangent passes the kink unchanged and the forward difference only 
 lies on. One small term is left out knowingly: tooth friction is applied only while the teeth touch (f ≠ 0), on
 the load |k f + c ḋ|, which at the kink is the damping force c |ḋ| — a jump of μ c |ḋ| in the friction torque,
 of relative size ~ 2 μ ζ against the mesh force (1e-3 at μ = 0.05, ζ = 0.01; 2e-2 at ζ = 0.18). Its saltation
-term is of that size; the comparison with the twin method (docs/notes/tangent.md) checks that it does not
+term is of that size; the comparison with the twin method (docs/tangent-exponent.md) checks that it does not
 matter.
 """
 

@@ -58,6 +58,12 @@ def evaluation_figure(path: Path | None, snr_db: float | None) -> dict | None:
             "accuracy_fold_std": std, "bound": c["accuracy_covered"] - 2 * std, "coverage": c["coverage"]}
 
 
+def window_start_s(result: dict) -> float:
+    """A window's start on the scenario's clock: its first sample over the stream's rate (the sensor's sample
+    clock starts at the scenario's t = 0; frame timestamps would not, under ``--speed`` or slips)."""
+    return result["start_sample"] / result["fs_hz"]
+
+
 def score(results: list[dict], timeline: dict, window_s: float, evaluation: Path | None = None) -> dict:
     """Per stretch and in total: windows, steady (inside the held label), covered and agreeing among them, and the
     transient windows apart; ``evaluation`` (``epg evaluate``'s JSON) for the figure to compare with."""
@@ -70,7 +76,7 @@ def score(results: list[dict], timeline: dict, window_s: float, evaluation: Path
     for r in results:
         if r["asset"] != timeline["node"]:
             continue
-        a = r["start_sample"] / r["fs_hz"]
+        a = window_start_s(r)
         b = a + window_s
         mid = 0.5 * (a + b)
         truth = next((t for t in stretches if "start_s" in t and t["start_s"] <= mid < t["end_s"]), None)

@@ -23,7 +23,7 @@ def _timeline() -> dict:
 
 
 def _result(t_s: float, label: str) -> dict:
-    return {"asset": 1, "window": 0, "t_start_s": 1000.0 + t_s,
+    return {"asset": 1, "window": 0, "t_start_s": 1000.0 + t_s, "start_sample": round(t_s * 1e4), "fs_hz": 1e4,
             "prediction": {"label": label, "status": "classified" if label != "unknown" else "abstained",
                            "probabilities": {label: 0.9}}}
 
