@@ -18,7 +18,8 @@ import sqlalchemy as sa
 from can_streams import Kept, frames, ingestion, signals
 
 from epg.cli import main as epg
-from monitor.ingest.live import Monitor, bus_factory
+from monitor.ingest.bus import bus_factory
+from monitor.ingest.live import Monitor
 from monitor.ingest.recorder import StoreRecorder, parse_mapping
 from monitor.ingest.samples import LOGS
 from monitor.ingest.settings import IngestSettings
