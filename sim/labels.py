@@ -55,10 +55,11 @@ class LabelOptions:
     1e-10); on a chaotic point (20 A) +0.384 … +0.387 for 1e-5 … 1e-3 at rtol 1e-10 — linear, and noise-free
     (``python3 bench/lyapunov_separation.py``, which gives the whole grid).
 
-    ``lyapunov_method`` "tangent" (the default) carries the tangent on the labelling run itself, at the run's
+    ``lyapunov_method`` "tangent" carries the tangent on the labelling run itself, at the run's
     tolerance, over ``lyapunov_returns`` returns of the record after 5 % more that align it (:mod:`sim.tangent`);
-    "twin" runs the twin trajectories above from the record's last section state (``perturbation``,
-    ``lyapunov_rtol``).
+    "twin" (the default, until the tangent's last-half disagreement on a slowly contracting period-2 orbit is
+    understood: tests/sim/test_tangent.py) runs the twin trajectories above from the record's last section state
+    (``perturbation``, ``lyapunov_rtol``).
     """
 
     transient_s: float = 0.5
@@ -69,7 +70,7 @@ class LabelOptions:
     lyapunov_rtol: float = 1e-10
     tolerance_bc: float = 1e-3
     max_extensions: int = 2
-    lyapunov_method: str = "tangent"
+    lyapunov_method: str = "twin"
 
     def __post_init__(self) -> None:
         if self.transient_s < 0 or self.transient_mesh_periods < 0:

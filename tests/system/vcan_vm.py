@@ -40,7 +40,8 @@ NUMBA_PIN = {"NUMBA_CPU_NAME": "generic", "NUMBA_CPU_FEATURES": ""}
 MEMORY_MB = 3072  # two Python processes with numpy, numba and the model
 
 INIT = r"""#!/bin/busybox sh
-# The guest's /init: modules, then the host root (read-only 9p) with a tmpfs /tmp and the writable run folder,
+# The guest's /init: modules, then the host root (read-only 9p) with tmpfs /run, /var/tmp, /dev/shm (not /tmp:
+# a checkout or virtualenv under the host's /tmp must stay visible) and the writable run folder,
 # chrooted into to run $SHARE/run.sh; its output and exit code go to the run folder, then power-off.
 /bin/busybox --install -s /bin
 export PATH=/bin
@@ -52,10 +53,11 @@ R=/newroot; mkdir -p $R
 o=trans=virtio,version=9p2000.L,msize=512000
 mount -t 9p -o $o,cache=loose,ro hostroot $R || echo "GUEST: 9p root mount failed"
 mount -t proc proc $R/proc; mount -t sysfs sys $R/sys; mount -t devtmpfs dev $R/dev
-for d in /tmp /run /var/tmp /dev/shm; do mkdir -p $R$d; mount -t tmpfs tmp $R$d; done
+for d in /run /var/tmp /dev/shm; do mkdir -p $R$d; mount -t tmpfs tmp $R$d; done
 mkdir -p $R$SHARE 2>/dev/null; mount -t 9p -o $o share $R$SHARE || echo "GUEST: 9p share mount failed"
 echo "GUEST: chroot at uptime $(cut -d' ' -f1 /proc/uptime) s"
-chroot $R /usr/bin/env -i HOME=/tmp PATH=/usr/sbin:/usr/bin:/sbin:/bin /bin/bash $SHARE/run.sh > $R$SHARE/out.txt 2>&1
+chroot $R /usr/bin/env -i HOME=/var/tmp TMPDIR=/var/tmp PATH=/usr/sbin:/usr/bin:/sbin:/bin \
+    /bin/bash $SHARE/run.sh > $R$SHARE/out.txt 2>&1
 echo "rc=$?" > $R$SHARE/rc
 sync; umount $R$SHARE
 echo "GUEST: done at uptime $(cut -d' ' -f1 /proc/uptime) s"
