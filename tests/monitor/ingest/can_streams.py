@@ -67,3 +67,16 @@ def netns_problem() -> str | None:
     if subprocess.run(["unshare", "--net", "true"], capture_output=True).returncode:
         return "unshare --net is not permitted here"
     return None
+
+
+def run_epg(*argv: str) -> tuple[int, str, str]:
+    """``epg ARGV`` in process: its exit code, stdout and stderr."""
+    import io
+    from contextlib import redirect_stderr, redirect_stdout
+
+    from epg.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        code = main(list(argv))
+    return code, out.getvalue(), err.getvalue()

@@ -3,30 +3,21 @@ served for Prometheus, pacing and the summary, ``--service`` through monitor.rem
 
 from __future__ import annotations
 
-import io
 import json
 import threading
 import time
 import urllib.request
-from contextlib import redirect_stderr, redirect_stdout
 
 import can
 import pytest
 from can_streams import frames, ingestion, signals
+from can_streams import run_epg as _epg
 
-from epg.cli import main as epg
 from monitor.ingest.bus import bus_factory
 from monitor.ingest.live import Monitor
 from monitor.ingest.samples import LOGS
 from monitor.ingest.settings import IngestSettings
 from monitor.ingest.stats import serve_metrics
-
-
-def _epg(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        code = epg(list(argv))
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.mark.parametrize("argv,message", [

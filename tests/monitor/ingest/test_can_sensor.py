@@ -5,7 +5,6 @@ processes in a private network namespace."""
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import subprocess
@@ -14,7 +13,6 @@ import threading
 import time
 import uuid
 from collections import defaultdict
-from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import can
@@ -22,8 +20,8 @@ import numpy as np
 import pytest
 from can_streams import Kept, netns_problem
 from can_streams import ingestion as kept_ingestion
+from can_streams import run_epg as _epg
 
-from epg.cli import main as epg
 from monitor.ingest.bus import bus_factory
 from monitor.ingest.codec import WAVE_MESSAGES, block_layouts, database, split_id
 from monitor.ingest.ingestion import Ingestion, LocalClassifier
@@ -48,13 +46,6 @@ def _channel() -> str:
 def _heard(bus: can.BusABC) -> tuple[list[can.Message], can.Notifier]:
     got: list[can.Message] = []
     return got, can.Notifier(bus, [got.append], timeout=0.05)
-
-
-def _epg(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        code = epg(list(argv))
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.mark.parametrize("argv,message", [

@@ -25,11 +25,9 @@ NO_LIMIT = Retention()
 
 
 @pytest.fixture
-def sessions(store_url):
-    engine = db.engine_for(store_url)
-    db.upgrade(engine)
-    yield db.sessions(engine)
-    engine.dispose()
+def sessions(store):
+    """The conftest's migrated store, under the name these tests use."""
+    return store
 
 
 @pytest.fixture(scope="module")
