@@ -9,6 +9,12 @@ window across a change of the declared rate or channel set ("mixed rate"). The c
 sample clock, so their samples line up by index; a window is cut when every channel of its set holds it, or
 refused for the missing samples once another channel is :data:`SLACK_S` past its end. After a refused window the
 next starts at the first sample every channel holds, so a long gap costs a bounded number of refusals.
+
+Losses the index cannot count (whole turns of its modulus) are inferred from the time between blocks at the
+stream's *pace*: the samples it delivers per second of its own timestamps, measured over :data:`PACE_SPAN_S`,
+which is its declared rate only when it is sent in real time. A log played at a fifth of its pace (canplayer of
+a stretched log, a sender on a stalled machine) then reads a 0.2 s pause as 0.2 s of its own time — a pause, not
+two lost turns of a 10-bit index at the declared rate.
 """
 
 from __future__ import annotations
@@ -27,6 +33,8 @@ from sim.sensor import edge_samples
 SLACK_S = 0.5
 #: Samples buffered at most per asset, in window lengths: a jump beyond it restarts the asset's windows.
 MAX_SPAN_WINDOWS = 4
+#: The span (s of the stream's timestamps) its pace is measured over, again after each span.
+PACE_SPAN_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -85,6 +93,8 @@ class AssetStream:
     _index: int = 0
     _clock: tuple[int, float] | None = None  # (sample after the latest accepted block, its timestamp)
     _recent: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
+    _pace_from: tuple[int, float] | None = None  # (sample, timestamp) the pace's present span started at
+    _pace_hz: float | None = None
 
     # -- stream declaration ------------------------------------------------------------------------------------
     def declare(self, rate_hz: float, mask: int, ts: float) -> None:
@@ -98,6 +108,13 @@ class AssetStream:
             self._defects.append(Defect(pos - 1, pos + 1, Reason("mixed_rate", f"{what} at t = {ts:.3f} s")))
             self.stats.count("stream_changes")
         self.rate_hz, self.mask = rate_hz, mask
+        self._pace_from = self._pace_hz = None
+
+    @property
+    def pace_hz(self) -> float:
+        """Samples per second of the stream's timestamps, which losses are inferred at: measured once
+        :data:`PACE_SPAN_S` of timestamps are in, the declared rate until then."""
+        return self._pace_hz or self.rate_hz
 
     @property
     def window_samples(self) -> int:
@@ -116,7 +133,7 @@ class AssetStream:
             self.stats.skip("before_stream_info", len(ts))
             return
         ch, spf = self._channels[k], values.shape[1]
-        tol = _tolerance_s(spf, counter_modulo, first_modulo, self.rate_hz)
+        tol = _tolerance_s(spf, counter_modulo, first_modulo, self.pace_hz)
         if ch.next_abs is not None:
             c_prev = np.concatenate(([ch.counter], counter[:-1]))
             f_prev = np.concatenate(([ch.first], first[:-1]))
@@ -196,7 +213,7 @@ class AssetStream:
                 best = (seqs[j], ends[j], stamps[j])
         if best is None:
             return first
-        predicted = best[1] + (ts - best[2]) * self.rate_hz - spf
+        predicted = best[1] + (ts - best[2]) * self.pace_hz - spf
         start = first + first_modulo * round((predicted - first) / first_modulo)
         if floor is not None and start < floor:
             start += first_modulo * math.ceil((floor - start) / first_modulo)
@@ -223,6 +240,11 @@ class AssetStream:
         self._reached[k] = max(self._reached[k], end)
         if self._clock is None or end >= self._clock[0]:
             self._clock = (end, ts)
+            if self._pace_from is None:
+                self._pace_from = (end, ts)
+            elif ts - self._pace_from[1] >= PACE_SPAN_S:
+                self._pace_hz = (end - self._pace_from[0]) / (ts - self._pace_from[1])
+                self._pace_from = (end, ts)
 
     # -- windows -----------------------------------------------------------------------------------------------
     def decide(self, slack: int | None = None) -> None:
@@ -295,6 +317,7 @@ class AssetStream:
         self._valid = np.zeros((len(CHANNELS), 0), dtype=bool)
         self._base = self._next_start = start
         self._defects = [d for d in self._defects if d.hi > start]
+        self._pace_from = self._pace_hz = None
 
     def _reserve(self, end: int) -> None:
         size = end - self._base

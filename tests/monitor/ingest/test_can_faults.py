@@ -6,7 +6,7 @@ from __future__ import annotations
 import can
 import numpy as np
 import pytest
-from can_streams import FS, Kept, frames, ingestion, signals
+from can_streams import FS, Kept, frames, ingestion, signals, window_samples
 
 from monitor.ingest.codec import NODE_MASK, block_layouts, split_id
 
@@ -196,3 +196,46 @@ def test_burst_stamped_blocks_line_up_by_arrival():
     for r, w in zip(results, kept.windows, strict=True):
         np.testing.assert_array_equal(w.voltage_v, data[r["start_sample"]:r["start_sample"] + N, 3:])
         np.testing.assert_array_equal(w.phases, data[r["start_sample"]:r["start_sample"] + N, :3])
+
+
+def _stretched(messages, factor: float, pause_at_s: float | None = None, pause_s: float = 0.0):
+    """The frames as a player sends a log at 1/``factor`` of its pace, pausing ``pause_s`` (s of its own clock)
+    at ``pause_at_s`` of the log's."""
+    for m in messages:
+        late = pause_s if pause_at_s is not None and m.timestamp >= pause_at_s else 0.0
+        m.timestamp = m.timestamp * factor + late
+    return messages
+
+
+def _exact(results, kept, data):
+    """The classified windows, each holding exactly the source's samples at its first sample's index."""
+    good = [r for r in results if r["prediction"] is not None]
+    for r, w in zip(good, kept.windows, strict=True):
+        got = window_samples(r, w)
+        cols = ~np.isnan(got).all(axis=0)
+        np.testing.assert_array_equal(got[:, cols], data[r["start_sample"]:r["start_sample"] + N][:, cols])
+    return good
+
+
+@pytest.mark.parametrize("fd, six", [(True, True), (False, False)])
+def test_a_log_played_slowly_pausing_is_read_at_its_own_pace(fd, six):
+    """canplayer of a log stretched to 1/5 of its pace, pausing 0.4 s: at the declared rate that pause would be two
+    or more lost turns of the block index (a classic block's turn is 0.1 s of signal); at the stream's measured
+    pace it is a pause, and every window is kept with exactly its samples."""
+    data = signals(5.0)
+    ing, results, kept = _run(_stretched(frames(data, fd=fd, six=six), 5.0, pause_at_s=2.2, pause_s=0.4))
+    assert not ing.stats.events.get("gaps") and all(r["prediction"] is not None for r in results), results
+    assert len(_exact(results, kept, data)) == 8
+
+
+def test_a_loss_in_a_slowly_played_log_is_counted_at_its_pace():
+    """The same slow player losing 0.7 s of the log's frames (3.5 s of its clock): the windows across it are
+    refused for a gap of the samples lost, counted at the stream's pace, and the others keep their samples."""
+    data = signals(6.0)
+    messages = _stretched([m for m in frames(data) if not 3.0 <= m.timestamp < 3.7], 5.0)
+    ing, results, kept = _run(messages)
+    refused = [r for r in results if r["prediction"] is None]
+    assert refused and {c["code"] for r in refused for c in r["refused"]} == {"gap"}
+    lost = {int(c["message"].split(": ")[1].split()[0]) for r in refused for c in r["refused"]}
+    assert lost and all(abs(n - 0.7 * FS) < 31 for n in lost), lost  # 0.7 s, to the block (31 samples)
+    _exact(results, kept, data)
