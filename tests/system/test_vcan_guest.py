@@ -1,7 +1,9 @@
 """``epg monitor`` on a real SocketCAN vcan0, in a qemu guest with Debian's kernel (tests/system/vcan_vm.py): can-utils'
-canplayer replays the sample logs, cansend injects error, remote, unknown and wrong-length frames; the verdicts must
-be the regimes ``epg replay`` gives on the same logs here on the host, window by window, and the counters must count
-every injected frame by its reason. Needs qemu and the Debian kernel package (built once into .cache/vcan-vm)."""
+canplayer replays the sample logs — the two stationary ones and the current ramp ``epg sensor --scenario
+ramp-current`` recorded —, cansend injects error, remote, unknown and wrong-length frames; the verdicts must be the
+regimes ``epg replay`` gives on the same logs here on the host, window by window, the ramp's score per stretch
+against its ground truth must be the host's and hold ``epg evaluate``'s bound, and the counters must count every
+injected frame by its reason. Needs qemu and the Debian kernel package (built once into .cache/vcan-vm)."""
 
 from __future__ import annotations
 
@@ -44,6 +46,10 @@ INJECTED = {
 #: its classifier, which needs seconds per window there: at the recorded pace (4 k frames/s) it lost frames even
 #: with a large socket buffer (gaps: every window refused), on this machine under load.
 STRETCH = 5.0
+#: The current ramp's log streams as node 1, as fd6's first node does: it plays as node RAMP_NODE (free on every
+#: log and in INJECTED), so that the one monitor holds the two streams apart, and its truth timeline says so.
+RAMP = SAMPLES / "ramp-current.blf"
+RAMP_NODE = 4
 
 
 def _guest_env(run: Path) -> dict[str, str]:
@@ -55,11 +61,16 @@ def _guest_env(run: Path) -> dict[str, str]:
             **vcan_vm.NUMBA_PIN}
 
 
-def _host_replay(log: Path, env: dict[str, str]) -> dict:
-    """``epg replay --json`` on the host, with the guest's numba pinning (so it also warms the guest's cache)."""
-    done = subprocess.run([sys.executable, "-m", "epg", "replay", str(log), "--json"], cwd=vcan_vm.ROOT,
+def _host_replay(log: Path, env: dict[str, str], truth: Path | None = None) -> dict:
+    """``epg replay --json [--truth]`` on the host, with the guest's numba pinning (so it also warms the guest's
+    cache); with ``truth``, the score it prints after the summary under the summary's ``"score"``."""
+    done = subprocess.run([sys.executable, "-m", "epg", "replay", str(log), "--json",
+                           *(["--truth", str(truth)] if truth else [])], cwd=vcan_vm.ROOT,
                           env={**os.environ, **env}, capture_output=True, text=True, timeout=600, check=True)
-    return json.loads(done.stdout)
+    summary, end = json.JSONDecoder().raw_decode(done.stdout)
+    if truth is not None:
+        summary["score"] = json.loads(done.stdout[end:])
+    return summary
 
 
 def _host_warm_up(env: dict[str, str], port: int = 9188) -> None:
@@ -84,12 +95,15 @@ def _host_warm_up(env: dict[str, str], port: int = 9188) -> None:
         monitor.communicate(timeout=60)
 
 
-def _to_candump_log(blf: Path, out: Path) -> int:
-    """``blf`` as candump's .log (python-can's writer) at 1/STRETCH of its pace; the frames."""
+def _to_candump_log(blf: Path, out: Path, node: int | None = None) -> int:
+    """``blf`` as candump's .log (python-can's writer) at 1/STRETCH of its pace, its frames sent as ``node``'s if
+    given; the frames."""
     with can.LogReader(blf) as reader, can.Logger(out) as writer:
         n = 0
         for m in reader:
             m.timestamp *= STRETCH
+            if node is not None:
+                m.arbitration_id = m.arbitration_id & ~NODE_MASK | node
             writer.on_message_received(m)
             n += 1
     return n
@@ -104,8 +118,11 @@ def test_monitor_on_a_real_vcan0_gives_the_replay_verdicts_and_counts_bad_frames
     (run / "numba").mkdir(parents=True, exist_ok=True)
     env = _guest_env(run)
     frames = sum(_to_candump_log(SAMPLES / f"{name}.blf", run / f"{name}.log") for name in ("fd6", "classic"))
+    frames += _to_candump_log(RAMP, run / "ramp.log", node=RAMP_NODE)
+    (run / "ramp.truth.json").write_text(json.dumps({**read_timeline(TRUTHS[RAMP][1]), "node": RAMP_NODE}))
     (run / "inject.txt").write_text("".join(f"{f}\n" for f in INJECTED))
     host = [_host_replay(SAMPLES / f"{name}.blf", env) for name in ("fd6", "classic")]
+    ramp = _host_replay(RAMP, env, truth=TRUTHS[RAMP][1])
     _host_warm_up(env)
     total = frames + len(INJECTED)
 
@@ -116,7 +133,9 @@ def test_monitor_on_a_real_vcan0_gives_the_replay_verdicts_and_counts_bad_frames
     timing = {"wall_s": round(booted.wall_s, 1), "boot_s": booted.boot_s, "python_bare_s":
               round(marks["python_bare_done"] - marks["python_bare"], 2),
               "monitor_ready_s": round(marks["monitor_ready"] - marks["monitor_start"], 2),
-              "play_s": round(marks["played"] - marks["monitor_ready"], 2)}
+              "play_s": round(marks["played"] - marks["monitor_ready"], 2),
+              "ramp_play_s": round(marks["played"] - marks["ramp"], 2), "heard_s": round(marks["heard"] -
+                                                                                    marks["played"], 2)}
     record_property("guest_timing", timing)
     print(f"vcan guest: {timing}")
     assert booted.rc == 0, (booted.output, (run / "monitor.err").read_text())
@@ -128,7 +147,9 @@ def test_monitor_on_a_real_vcan0_gives_the_replay_verdicts_and_counts_bad_frames
              "classic.blf") for node, path in TRUTHS[log].items()}
     expected = {(r["asset"], r["window"]): r for s in host for r in s["results"]}
     assert all(r["prediction"]["label"] == truth[a] for (a, _), r in expected.items()), (truth, expected)
-    got = {(r["asset"], r["window"]): r for r in map(json.loads, (run / "monitor.out").read_text().splitlines())}
+    expected |= {(RAMP_NODE, r["window"]): r for r in ramp["results"]}
+    out = [json.loads(line) for line in (run / "monitor.out").read_text().splitlines()]
+    got = {(r["asset"], r["window"]): r for r in out if "asset" in r}
     assert sorted(got) == sorted(expected)
     for key, r in expected.items():
         g = got[key]
@@ -136,11 +157,21 @@ def test_monitor_on_a_real_vcan0_gives_the_replay_verdicts_and_counts_bad_frames
         assert (g["prediction"]["label"], g["prediction"]["status"]) == (r["prediction"]["label"],
                                                                           r["prediction"]["status"]), key
 
+    # the ramp, per stretch against its ground truth: the host's score, window for window, and it holds epg
+    # evaluate's bound at the sensor's SNR (the monitor prints it as its last line at the stop)
+    score = out[-1]
+    assert "score" in score, out[-1]
+    record_property("ramp_score", score["score"]["total"])
+    print(f"ramp through vcan0: {score['score']['total']}; {score['score']['evaluate']}")
+    assert score["score"]["total"] == ramp["score"]["score"]["total"]
+    assert score["score"]["evaluate"]["holds"], score["score"]
+    assert score["score"]["total"]["covered"] >= 20, score["score"]
+
     # every frame heard; the injected ones counted by reason on top of what the logs themselves skip
     stats = _last_stats(run / "monitor.err")
     assert stats.startswith(f"frames {total}; "), stats
     skipped = Counter(INJECTED.values())
-    for s in host:
+    for s in (*host, ramp):
         skipped.update(s["skipped"])
     assert "skipped " + ", ".join(f"{k} {v}" for k, v in sorted(skipped.items())) + ";" in stats, stats
     # on the slow link, verdicts met a full queue (python-can's CanOperationError, errno ENOBUFS, from the
