@@ -37,14 +37,19 @@ KNOBS: dict[str, tuple[str, str, tuple[float, float]]] = {
 }
 
 def _check(obj: object, name: str, lo: float, hi: float, *, lo_open: bool = False) -> None:
+    """``obj.name`` within its range (None passes), else a ParameterError naming it; a number given as an int for a
+    float field is stored as a float — the compiled solver takes its parameters as arguments, and an int would be
+    a new signature for numba to compile (minutes for the solver; ``stiffness_variation=0`` cost 99 s in CI)."""
     value = getattr(obj, name)
     if value is None:
         return
-    ok = isinstance(value, int | float) and math.isfinite(value)
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
     ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
     if not ok:
         left = "(" if lo_open else "["
         raise ParameterError(f"{type(obj).__name__}.{name} = {value!r} is outside the allowed range {left}{lo}, {hi}]")
+    if type(value) is int and "float" in obj.__dataclass_fields__[name].type:
+        object.__setattr__(obj, name, float(value))
 
 
 @dataclass(frozen=True)

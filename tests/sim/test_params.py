@@ -74,3 +74,16 @@ def test_presets_hash_is_pinned_and_covers_the_parameters_only():
     assert g.sun_teeth % g.planets == 0 and g.ring_teeth % g.planets == 0
     with pytest.raises(ParameterError, match="unknown preset 'nope'"):
         get_preset("nope")
+
+
+def test_whole_numbers_for_float_fields_are_stored_as_floats_and_counts_stay_ints():
+    """An int where a float belongs would reach the compiled solver as a new numba signature (a compile of
+    minutes); tooth and planet counts stay ints; a bool is no number."""
+    op = OperatingPoint(current_a=10, stiffness_variation=0, error_amplitude=0, friction_coefficient=0)
+    assert all(type(getattr(op, f)) is float for f in ("current_a", "stiffness_variation", "error_amplitude",
+                                                         "friction_coefficient", "voltage_v"))
+    gear = replace(get_preset("paper").gear, planets=4)
+    assert type(gear.planets) is int and type(gear.sun_teeth) is int
+    assert type(replace(get_preset("paper").motor, pole_pairs=2).pole_pairs) is int
+    with pytest.raises(ParameterError, match="wear_um = True"):
+        OperatingPoint(wear_um=True)
