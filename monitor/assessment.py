@@ -86,7 +86,7 @@ def review(session: Session, asset_id: str, atlas: Atlas | None, *, now: datetim
     c = ClassificationRow
     recent = list(session.scalars(sa.select(c).where(c.asset_id == asset_id).order_by(
         c.time.desc(), c.id.desc()).limit(RECENT_WINDOWS)))[::-1]
-    windows = [Window(r.time, r.status, r.regime) for r in recent]
+    windows = [Window(r.time, r.status, r.regime, r.outside_training_range) for r in recent]
     try:
         wear = asset_prognosis(session, asset_id, threshold_um=threshold_um)
     except NotAssessable:

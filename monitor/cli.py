@@ -18,6 +18,7 @@ from sim.presets import PRESETS
 def add_commands(sub) -> None:
     """Register the classifier's subcommands on ``sub`` (an argparse subparsers action)."""
     _add_train(sub)
+    _add_feature_ranges(sub)
     _add_evaluate(sub)
     _add_score(sub)
     _add_classify(sub)
@@ -50,10 +51,12 @@ def _train(args: argparse.Namespace) -> int:
     data = _labelled(args.dataset)
     model = make_model(make_estimator(args.estimator, args.seed), seed=args.seed)
     t0 = time.perf_counter()
-    metrics = train(model, data, n_folds=args.folds, cells_per_axis=args.cells_per_axis, seed=args.seed)
+    trained = train(model, data, n_folds=args.folds, cells_per_axis=args.cells_per_axis, seed=args.seed)
+    metrics = trained.metrics
     w = data.windows[0]
     card = model_card(model, asset=w.asset, fs_hz=w.fs_hz, window_s=w.duration_s, dataset=str(args.dataset),
-                      dataset_hash=data.source_hash, metrics=metrics, seed=args.seed)
+                      dataset_hash=data.source_hash, metrics=metrics, seed=args.seed,
+                      feature_ranges=trained.feature_ranges)
     path = args.out / f"{args.name}.skops"
     save_model(model, path)
     write_card(card, path.with_suffix(".card.json"))
@@ -61,6 +64,42 @@ def _train(args: argparse.Namespace) -> int:
     print(f"wrote {path} and {path.with_suffix('.card.json').name} ({metrics['windows']} windows, "
           f"{metrics['points']} points, {time.perf_counter() - t0:.0f} s): grouped {cv['folds']}-fold macro-F1 "
           f"{cv['macro_f1_mean']:.3f} ± {cv['macro_f1_std']:.3f}; model hash {card['model_hash'][:16]}")
+    return 0
+
+
+def _add_feature_ranges(sub) -> None:
+    p = sub.add_parser("feature-ranges", help="add the training set's feature ranges to a trained model's card",
+                       description="For a model trained before cards held them: each feature's 0.5 and 99.5 "
+                                   "percentiles over the windows it was trained on (the dataset the card names, at "
+                                   "the card's SNR levels, noise draws and seed, through the model's feature step), "
+                                   "written into MODEL's card. Refused unless the dataset's hash is the card's "
+                                   "dataset_hash.")
+    p.add_argument("--model", type=Path, required=True, help="model file (.skops, its .card.json beside it)")
+    p.add_argument("--dataset", type=Path, required=True, help="the dataset the model was trained on")
+    p.set_defaults(func=_feature_ranges)
+
+
+def _feature_ranges(args: argparse.Namespace) -> int:
+    from monitor.feature_ranges import CARD_KEY
+    from monitor.model_card import write_card
+    from monitor.serving import card_path
+    from monitor.training import training_feature_ranges, training_features
+
+    served = served_model(args.model)
+    card = served.card
+    data = _labelled(args.dataset)
+    if data.source_hash != card.get("dataset_hash"):
+        raise ParameterError(f"--dataset {args.dataset}: its hash {data.source_hash[:16]} is not the card's "
+                             f"dataset_hash {str(card.get('dataset_hash'))[:16]}: not the set the model was trained on")
+    cv = card["metrics"]["cv"]
+    levels = [None if s == "clean" else float(s) for s in cv["snr_levels_db"]]
+    t0 = time.perf_counter()
+    _, features = training_features(served.model, data, snr_levels=levels, noise_draws=int(cv["noise_draws"]),
+                                    seed=int(card["seed"]))
+    ranges = training_feature_ranges(served.model, features)
+    write_card({**card, CARD_KEY: ranges}, card_path(args.model))
+    print(f"wrote the feature ranges of {ranges['windows']} training windows ({len(features)} in all, "
+          f"{time.perf_counter() - t0:.0f} s) into {card_path(args.model)}")
     return 0
 
 

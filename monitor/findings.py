@@ -18,7 +18,10 @@ disagreement        those windows agree on a class other than the atlas's expect
                     a class the labeller decided there)                                         warning
 outside_envelope    the latest advice is outside the model's range, or the latest window was    watch
                     judged implausible (features or operating estimates beyond the training
-                    set's)
+                    set's); or each of the last :data:`SETTLE_WINDOWS` windows checked against  watch; warning
+                    the model card's feature ranges has features beyond the training set's      when each has
+                    0.5–99.5 % range (:mod:`monitor.feature_ranges`; a card without ranges:     SEVERAL_FEATURES
+                    never)                                                                      or more
 prognosis           hours to the wear threshold at the recorded duty under the horizon           alarm: threshold
                     (:data:`HORIZON_H`, settable): the central estimate → warning; only the      reached; warning;
                     early end of the band → watch                                               watch
@@ -33,12 +36,15 @@ from datetime import datetime
 
 from monitor.advice import Advice
 from monitor.atlas import regime_class
+from monitor.feature_ranges import PERCENTILES
 from monitor.prognosis import Prognosis
 
 SEVERITIES = ("normal", "watch", "warning", "alarm")
 KINDS = ("regime_change", "disagreement", "outside_envelope", "prognosis")
 #: Classified windows that must agree before a regime counts as settled.
 SETTLE_WINDOWS = 3
+#: Features beyond the training set's range, in each of the settled windows, that make a warning of it.
+SEVERAL_FEATURES = 3
 #: The prognosis horizon (h) by default (the service's EPG_PROGNOSIS_HORIZON_H).
 HORIZON_H = 1000.0
 
@@ -51,11 +57,13 @@ _CLASS = {"periodic": "periodic", "quasi-periodic": "quasi_periodic", "quasi_per
 
 @dataclass(frozen=True)
 class Window:
-    """A classified window as the findings see it: its status and regime (the classifier's words)."""
+    """A classified window as the findings see it: its status and regime (the classifier's words), and its features
+    beyond the training set's range (name → [value, low, high]; None: not checked)."""
 
     time: datetime
     status: str
     regime: str
+    outside_training_range: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -103,6 +111,23 @@ def _reduce_load(advice: Advice | None) -> str:
         "; the model has no periodic window along the current at this temperature and wear"
 
 
+def beyond_training(windows: Sequence[Window], t: datetime) -> Finding | None:
+    """The outside_envelope finding of features beyond the training set's range: each of the last
+    :data:`SETTLE_WINDOWS` checked windows has a feature beyond it (watch), :data:`SEVERAL_FEATURES` or more
+    (warning); the evidence names the latest window's, with their values and ranges. None otherwise."""
+    checked = [w for w in windows if w.outside_training_range is not None][-SETTLE_WINDOWS:]
+    if len(checked) < SETTLE_WINDOWS or not all(w.outside_training_range for w in checked):
+        return None
+    several = all(len(w.outside_training_range) >= SEVERAL_FEATURES for w in checked)
+    latest = checked[-1].outside_training_range
+    return Finding(t, "outside_envelope", "warning" if several else "watch", "features",
+                   {"features": {k: {"value": v, "range": [lo, hi]} for k, (v, lo, hi) in latest.items()},
+                    "percentiles": list(PERCENTILES), "windows": SETTLE_WINDOWS},
+                   f"the windows' {', '.join(latest)} lie beyond the training set's {PERCENTILES[0]:g}–"
+                   f"{PERCENTILES[1]:g} % range: the classifier's label is an extrapolation there; check the asset's "
+                   "data and the meters, and if they are right, train the model with this operating region")
+
+
 def conditions(state: State) -> dict[str, Finding | None]:
     """Each kind's present condition: a ``normal`` one when the rule does not fire, None when the state cannot tell
     (no settled regime yet, no expected regime, no running hours): the last finding's condition then stands."""
@@ -137,6 +162,9 @@ def conditions(state: State) -> dict[str, Finding | None]:
         out["outside_envelope"] = Finding(t, "outside_envelope", "watch", "window", {"window": implausible.time},
                                           "the window lies beyond the classifier's training set: its regime is "
                                           "not classified; check the asset's data and the meters")
+    features = beyond_training(state.windows, t)
+    if features is not None and (out["outside_envelope"].severity == "normal" or features.severity == "warning"):
+        out["outside_envelope"] = features
     if p is not None and p.hours_to_threshold is not None:
         ev = {"hours_to_threshold": p.hours_to_threshold, "band_hours": p.band_hours, "depth_um": p.depth_um,
               "threshold_um": p.threshold_um, "horizon_h": state.horizon_h}

@@ -11,6 +11,7 @@ from pathlib import Path
 from sklearn.pipeline import Pipeline
 
 from monitor.classifier import CLASSES, UNKNOWN, classifier_step, feature_step, model_hash
+from monitor.feature_ranges import CARD_KEY
 from sim.asset import Asset
 
 LIBRARIES = ("numpy", "scipy", "scikit-learn", "lightgbm", "skops", "numba")
@@ -24,6 +25,8 @@ VALIDITY = [
     "envelope of the model).",
     "Windows the quality gate refuses or the plausibility check rejects, and windows whose top class probability "
     "is under min_probability, are answered 'unknown' with reasons.",
+    "A window whose features lie beyond the training set's 0.5–99.5 % range (feature_ranges) is answered with "
+    "those features named (outside_training_range): its label is an extrapolation.",
 ]
 
 
@@ -38,9 +41,10 @@ def _versions() -> dict:
 
 
 def model_card(model: Pipeline, *, asset: Asset, fs_hz: float, window_s: float, dataset: str,
-               dataset_hash: str, metrics: dict, seed: int) -> dict:
+               dataset_hash: str, metrics: dict, seed: int, feature_ranges: dict | None = None) -> dict:
+    """The card; ``feature_ranges`` the training set's (:func:`monitor.training.train`), left out when not known."""
     clf = classifier_step(model)
-    return {
+    card = {
         "model": "epg regime classifier",
         "classes": [*CLASSES, UNKNOWN],
         "estimator": type(clf.estimator).__name__,
@@ -57,6 +61,7 @@ def model_card(model: Pipeline, *, asset: Asset, fs_hz: float, window_s: float, 
         "libraries": _versions(),
         "validity": VALIDITY,
     }
+    return card if feature_ranges is None else {**card, CARD_KEY: feature_ranges}
 
 
 def write_card(card: dict, path: Path) -> None:

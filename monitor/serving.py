@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.pipeline import Pipeline
 
+from monitor import feature_ranges
 from monitor.classifier import Prediction, classify_window, load_model
 from monitor.model_card import read_card
 from monitor.recording import model_window
@@ -100,9 +101,12 @@ def answer(served: ServedModel, window: Window, started_s: float) -> dict:
 
 
 def answer_of(served: ServedModel, p: Prediction, started_s: float) -> dict:
-    """:func:`answer` of a prediction already made (a caller that also records it in an asset's history)."""
-    return {**p.to_dict(), "evidence": p.evidence, "model": served.info,
-            "latency_ms": (time.perf_counter() - started_s) * 1e3}
+    """:func:`answer` of a prediction already made (a caller that also records it in an asset's history).
+    ``outside_training_range``: the features beyond the training set's range (:func:`monitor.feature_ranges.check`;
+    None: not checked)."""
+    return {**p.to_dict(), "evidence": p.evidence, "outside_training_range": feature_ranges.check(served.card,
+                                                                                                   p.evidence),
+            "model": served.info, "latency_ms": (time.perf_counter() - started_s) * 1e3}
 
 
 def format_answer(a: dict) -> str:
@@ -113,6 +117,8 @@ def format_answer(a: dict) -> str:
              f"period: {a['period'] if a['period'] is not None else 'none'}",
              "quality: " + ("ok" if quality["ok"] else "; ".join(r["message"] for r in quality["reasons"])),
              *(f"reason: {r['code']}: {r['message']}" for r in a["reasons"]),
+             *([f"training range: {feature_ranges.describe(a['outside_training_range'])}"]
+               if a.get("outside_training_range") else []),
              f"model: {a['model']['name']} version {a['model']['version']} (hash {a['model']['hash'][:16]})"]
     if "record_s" in a:
         lines.append(f"record: {a['record_s']:g} s used of the recording's {a['recording_s']:g} s")

@@ -24,6 +24,7 @@ from sklearn.model_selection import StratifiedGroupKFold
 from sklearn.pipeline import Pipeline
 
 from monitor.classifier import CLASSES, UNKNOWN, RegimeClassifier, classifier_step, feature_step, split_targets, target
+from monitor.feature_ranges import feature_ranges
 from monitor.window import Window
 from sim.params import OperatingPoint
 from sim.sensor import SensorModel
@@ -206,19 +207,42 @@ def macro_f1(true: np.ndarray, predicted: np.ndarray) -> float:
     return float(f1_score(true, predicted, labels=labels, average="macro", zero_division=0))
 
 
-def train(model: Pipeline, data: LabelledWindows, *, snr_levels: Sequence[float | None] = TRAIN_SNR_DB,
-          noise_draws: int = NOISE_DRAWS, n_folds: int = 5, cells_per_axis: int = 4, seed: int = 0) -> dict:
-    """Grouped CV of ``model`` on ``data`` at ``snr_levels`` (``noise_draws`` realisations of each noisy level),
-    then the fit on all of it (``model`` is fitted in place). Returns the metrics (macro-F1 per fold, mean and
-    spread) and the fold layout."""
+def training_features(model: Pipeline, data: LabelledWindows, *,
+                      snr_levels: Sequence[float | None] = TRAIN_SNR_DB, noise_draws: int = NOISE_DRAWS,
+                      seed: int = 0) -> tuple[LabelledWindows, np.ndarray]:
+    """The windows ``model`` is trained on (:func:`training_set` of ``data``) and their feature rows from its
+    feature step (stateless: the same rows whether the model is fitted or not)."""
     full = training_set(data, snr_levels, seed, noise_draws)
-    features = feature_step(model).fit(full.windows).transform(full.windows)
+    return full, feature_step(model).fit(full.windows).transform(full.windows)
+
+
+def training_feature_ranges(model: Pipeline, features: np.ndarray) -> dict:
+    """The card's feature ranges (:func:`monitor.feature_ranges.feature_ranges`) of the training windows' feature
+    rows ``features`` (:func:`training_features`), named by ``model``'s feature step."""
+    return feature_ranges(features, feature_step(model).get_feature_names_out())
+
+
+@dataclass(frozen=True)
+class Trained:
+    """What :func:`train` gives the card: the metrics (macro-F1 per fold, mean and spread, the fold layout) and the
+    training set's feature ranges."""
+
+    metrics: dict
+    feature_ranges: dict
+
+
+def train(model: Pipeline, data: LabelledWindows, *, snr_levels: Sequence[float | None] = TRAIN_SNR_DB,
+          noise_draws: int = NOISE_DRAWS, n_folds: int = 5, cells_per_axis: int = 4, seed: int = 0) -> Trained:
+    """Grouped CV of ``model`` on ``data`` at ``snr_levels`` (``noise_draws`` realisations of each noisy level),
+    then the fit on all of it (``model`` is fitted in place). Returns the metrics and the training set's feature
+    ranges."""
+    full, features = training_features(model, data, snr_levels=snr_levels, noise_draws=noise_draws, seed=seed)
     folds = grouped_folds(full, n_folds, cells_per_axis, seed)
     cv = cross_validate(model, full, features, folds)
     regimes = full.regimes
     per_fold = [macro_f1(regimes[test], cv.predicted[test]) for _, test in folds]
     fit_head(model, features, full)  # the same step objects: fits ``model`` (its feature step is stateless)
-    return {
+    return Trained({
         "cv": {"folds": len(folds), "cells_per_axis": cells_per_axis, "snr_levels_db": _snr_names(snr_levels),
                "noise_draws": noise_draws,
                "macro_f1_per_fold": per_fold, "macro_f1_mean": float(np.mean(per_fold)),
@@ -226,7 +250,7 @@ def train(model: Pipeline, data: LabelledWindows, *, snr_levels: Sequence[float 
                "test_classes_per_fold": [sorted(set(regimes[test])) for _, test in folds]},
         "windows": len(full), "points": int(np.unique(full.points).size),
         "windows_per_class": {c: int(np.sum(regimes == c)) for c in CLASSES},
-    }
+    }, training_feature_ranges(model, features))
 
 
 def _snr_names(levels: Sequence[float | None]) -> list[str | float]:

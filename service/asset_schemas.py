@@ -91,6 +91,9 @@ class HistoryRow(BaseModel):
     speed_rpm: float | None
     evidence: dict[str, float | None] | None = Field(description="the key evidence: margins over the noise floor "
                                                                  "in dB, supply and mesh frequency in Hz")
+    outside_training_range: dict[str, list[float]] | None = Field(
+        None, description="the features beyond the model's training range, by name: [value, low, high] (empty: "
+                          "all within); null when not checked")
 
 
 class HistoryPage(BaseModel):

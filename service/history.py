@@ -69,8 +69,9 @@ async def recorded(store: sessionmaker[Session], settings: Settings, served: Ser
     each such answer with its asset's sequential verdict after it (``sequential``). ``loc`` names the asset id's
     field for the 404 of an asset deleted meanwhile."""
     now = utc_now()
-    items = [(a, Observation.of_prediction(p, time=now, source="rest", model_version=served.version))
-             for a, (p, _) in zip(asset_ids, results, strict=True) if a is not None]
+    items = [(a, Observation.of_prediction(p, time=now, source="rest", model_version=served.version,
+                                           outside_training_range=answer["outside_training_range"]))
+             for a, (p, answer) in zip(asset_ids, results, strict=True) if a is not None]
     if items:
         try:
             await run_in_threadpool(_record, store, settings, items)

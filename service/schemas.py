@@ -100,6 +100,10 @@ class Classification(BaseModel):
                                                           "floors in dB re the fundamental, margins over the noise "
                                                           "floor in dB, octave margins, the incommensurate line; "
                                                           "empty for a refused or implausible window")
+    outside_training_range: dict[str, list[float]] | None = Field(
+        None, description="the features beyond the training set's 0.5–99.5 % range, by name: [value, low, high] "
+                          "(empty: all within; its label is an extrapolation otherwise); null when not checked "
+                          "(a refused or implausible window, or a model whose card holds no ranges)")
     model: ModelInfo
     latency_ms: float = Field(description="server-side time from the request's arrival to its answer, in ms")
     sequential: dict | None = Field(None, description="for a registered asset (asset_id): its verdict over the "

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import can
 import numpy as np
 
+from monitor import feature_ranges
 from monitor.classifier import Prediction, classify_window
 from monitor.ingest.codec import (
     CHANNEL_SETS,
@@ -43,11 +44,12 @@ BATCH_FRAMES = 1024
 
 
 class PredictionDict(dict):
-    """:meth:`Prediction.to_dict` that keeps the prediction it came from (its spectrum and speed estimate, which
-    the asset history records: :mod:`monitor.ingest.recorder`)."""
+    """:meth:`Prediction.to_dict` with the features beyond the model's training range (``outside_training_range``,
+    :func:`monitor.feature_ranges.check`), keeping the prediction it came from (its spectrum and speed estimate,
+    which the asset history records: :mod:`monitor.ingest.recorder`)."""
 
-    def __init__(self, prediction: Prediction) -> None:
-        super().__init__(prediction.to_dict())
+    def __init__(self, prediction: Prediction, outside_training_range: dict | None = None) -> None:
+        super().__init__(prediction.to_dict(), outside_training_range=outside_training_range)
         self.prediction = prediction
 
 
@@ -60,7 +62,8 @@ class LocalClassifier:
 
     def __call__(self, window: Window) -> PredictionDict:
         w = self.served.window(window.current_a, window.voltage_v, window.fs_hz, window.asset)
-        return PredictionDict(classify_window(self.served.model, w))
+        p = classify_window(self.served.model, w)
+        return PredictionDict(p, feature_ranges.check(self.served.card, p.evidence))
 
     def warm_up(self, asset: Asset) -> None:
         """Classify one :func:`warm_up_window`, so that the lazy imports and first-call costs are paid before the

@@ -111,7 +111,8 @@ class StoreRecorder:
             o = Observation(time, self.source, "refused", "unknown", None, result["refused"], self.model_version)
         elif isinstance(p, PredictionDict):
             o = Observation.of_prediction(p.prediction, time=time, source=self.source,
-                                          model_version=self.model_version)
+                                          model_version=self.model_version,
+                                          outside_training_range=p["outside_training_range"])
         else:  # an answer from a service: its own model version
             o = Observation.of_answer(p, time=time, source=self.source, model_version=self.model_version)
         self.writer.put(asset_id, replace(o, reading=self.reading(result.get("meters") or {})))

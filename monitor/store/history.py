@@ -76,14 +76,17 @@ class Observation:
     slip: float | None = None
     speed_rpm: float | None = None
     evidence: dict[str, float | None] | None = None
+    #: The features beyond the model's training range (:func:`monitor.feature_ranges.check`; None: not checked).
+    outside_training_range: dict[str, list[float]] | None = None
     spectrum: Spectrum | None = field(default=None, compare=False, repr=False)
     #: The meters' reading at the window (:data:`monitor.store.readings.QUANTITIES`), stored beside it: the CAN
     #: path's meter frames (:class:`monitor.ingest.recorder.StoreRecorder`).
     reading: dict | None = field(default=None, compare=False, repr=False)
 
     @classmethod
-    def of_prediction(cls, p: Prediction, *, time: datetime, source: str, model_version: str) -> Observation:
-        """From the classifier's prediction and its analysis."""
+    def of_prediction(cls, p: Prediction, *, time: datetime, source: str, model_version: str,
+                      outside_training_range: dict | None = None) -> Observation:
+        """From the classifier's prediction and its analysis (and its answer's ``outside_training_range``)."""
         speed, spec = p.speed, p.spectrum
         measured_voltage = spec is not None and spec.voltage_phasors is not None
         reasons = [{"code": r.code, "message": r.message} for r in p.reasons]
@@ -92,7 +95,8 @@ class Observation:
                    voltage_rms_v=_finite(speed.voltage_v) if speed is not None and measured_voltage else None,
                    slip=None if speed is None else _finite(speed.slip),
                    speed_rpm=None if speed is None else _finite(speed.speed_rpm),
-                   evidence=key_evidence(p.evidence), spectrum=spectrum_of(p))
+                   evidence=key_evidence(p.evidence), outside_training_range=outside_training_range,
+                   spectrum=spectrum_of(p))
 
     @classmethod
     def of_answer(cls, a: dict, *, time: datetime, source: str, model_version: str) -> Observation:
@@ -103,7 +107,8 @@ class Observation:
         version = (a.get("model") or {}).get("version") or model_version
         return cls(time, _source(source), a["status"], a["label"], a.get("probabilities"), _reasons(a), version,
                    current_rms_a=evidence.get("current_rms_a"), slip=evidence.get("slip"),
-                   speed_rpm=evidence.get("speed_rpm"), evidence=key_evidence(evidence))
+                   speed_rpm=evidence.get("speed_rpm"), evidence=key_evidence(evidence),
+                   outside_training_range=a.get("outside_training_range"))
 
 
 def _source(source: str) -> str:
@@ -182,7 +187,7 @@ def record(session: Session, asset_id: str, observations: Sequence[Observation],
         asset_id=asset_id, time=o.time, source=o.source, status=o.status, regime=o.regime,
         probabilities=o.probabilities, reasons=o.reasons, model_version=o.model_version,
         current_rms_a=o.current_rms_a, voltage_rms_v=o.voltage_rms_v, slip=o.slip, speed_rpm=o.speed_rpm,
-        evidence=o.evidence) for o in observations])
+        evidence=o.evidence, outside_training_range=o.outside_training_range) for o in observations])
     for o in observations:
         if o.reading:
             add_reading(session, asset_id, o.time, o.source, **o.reading)
@@ -241,7 +246,7 @@ def prune_all(session: Session, retention: Retention, now: datetime | None = Non
 
 #: The columns of a history row as the API and the CSV export give them, in order.
 COLUMNS = ("id", "time", "source", "status", "regime", "probabilities", "reasons", "model_version", "current_rms_a",
-           "voltage_rms_v", "slip", "speed_rpm", "evidence")
+           "voltage_rms_v", "slip", "speed_rpm", "evidence", "outside_training_range")
 
 
 def row_dict(row: ClassificationRow) -> dict:

@@ -53,6 +53,8 @@ class ClassificationRow(Base):
     slip: Mapped[float | None]
     speed_rpm: Mapped[float | None]
     evidence: Mapped[dict | None]
+    #: the features beyond the model's training range (name → [value, low, high]); None: not checked
+    outside_training_range: Mapped[dict | None]
 
 
 class SpectrumRow(Base):

@@ -53,11 +53,14 @@ class Script:
             store_readings.add_reading(s, "gear-1", self.t, "rest", **values)
         self._review()
 
-    def window(self, regime: str, current_a: float, *, status: str = "classified", step_s: float = 60.0) -> None:
-        """A classified window at the knob I2' = ``current_a`` (its stator current at 380 V), ``step_s`` later."""
+    def window(self, regime: str, current_a: float, *, status: str = "classified", step_s: float = 60.0,
+               outside: dict | None = None) -> None:
+        """A classified window at the knob I2' = ``current_a`` (its stator current at 380 V), ``step_s`` later;
+        ``outside``: its features beyond the training range (None: not checked)."""
         self.t += timedelta(seconds=step_s)
         o = history.Observation(self.t, "rest", status, regime, None, [], "test",
-                                current_rms_a=mot.stator_current_for_knob(MOTOR, current_a, 380.0), voltage_rms_v=380.0)
+                                current_rms_a=mot.stator_current_for_knob(MOTOR, current_a, 380.0), voltage_rms_v=380.0,
+                                outside_training_range=outside)
         with self.store.begin() as s:
             history.record(s, "gear-1", [o], history.Retention(None, None))
         self._review()
@@ -130,6 +133,33 @@ def test_outside_the_envelope_is_told_and_cleared(store, atlas):
     found = [(f.kind, f.severity, f.evidence["condition"]) for f in run.findings()]
     assert found == [("outside_envelope", "watch", "advice"), ("outside_envelope", "normal", "clear"),
                      ("outside_envelope", "watch", "window"), ("outside_envelope", "normal", "clear")]
+
+
+def test_features_beyond_the_training_range(store, atlas):
+    """Inside: nothing; one feature beyond for the settled windows: watch; several: warning, the features named with
+    their values and ranges; back inside: cleared. Windows of a card without ranges (None) are no finding."""
+    one = {"floor_noise_db": [-61.0, -140.0, -70.0]}
+    several = {**one, "thd_db": [-10.0, -80.0, -20.0], "spectral_entropy": [0.99, 0.1, 0.9]}
+    run = Script(store, atlas)
+    run.reading(temperature_rise_c=50.0, wear_um=0.0, voltage_v=380.0)
+    for outside in [{}, {}, {}, one, None, one, one, several, several, several, {}]:
+        run.window("periodic", 30, outside=outside)
+    found = [(f.kind, f.severity, f.evidence["condition"]) for f in run.findings()]
+    assert found == [("outside_envelope", "watch", "features"), ("outside_envelope", "warning", "features"),
+                     ("outside_envelope", "normal", "clear")]
+    watch, warning = run.findings()[:2]
+    assert watch.evidence["features"] == {"floor_noise_db": {"value": -61.0, "range": [-140.0, -70.0]}}
+    assert set(warning.evidence["features"]) == set(several) and warning.evidence["percentiles"] == [0.5, 99.5]
+    assert "floor_noise_db, thd_db, spectral_entropy lie beyond the training set's 0.5–99.5 % range" in \
+        warning.recommendation
+
+
+def test_an_old_card_gives_no_feature_finding(store, atlas):
+    run = Script(store, atlas)
+    run.reading(temperature_rise_c=50.0, wear_um=0.0, voltage_v=380.0)
+    for _ in range(5):
+        run.window("periodic", 30, outside=None)
+    assert run.findings() == []
 
 
 def test_advice_needs_a_temperature_and_a_preset(store, atlas):

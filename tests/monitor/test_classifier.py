@@ -297,6 +297,10 @@ def test_train_evaluate_classify_commands(labelled, tmp_path, capsys):
     assert card["classes"] == [*CLASSES, UNKNOWN] and card["sample_rate_hz"] == 10000.0
     assert len(card["metrics"]["cv"]["macro_f1_per_fold"]) == 2 and "never validated" in card["validity"][0]
     assert card["model_hash"] == model_hash(load_model(models / "default.skops"))
+    ranges = card["feature_ranges"]  # over the training windows (clean, 70 and 50 dB in three draws each)
+    assert list(ranges["ranges"]) == card["features"] and ranges["percentiles"] == [0.5, 99.5]
+    assert 0 < ranges["windows"] <= card["metrics"]["windows"]
+    assert all(lo <= hi for lo, hi in filter(None, ranges["ranges"].values()))
     assert main(["evaluate", "--dataset", str(ds), "--model", str(models / "default.skops"), "--bootstrap", "20"]) == 0
     report = json.loads((models / "evaluation" / "evaluation.json").read_text())
     assert set(report["snr"]) == {"clean", "70 dB", "50 dB", "30 dB"}

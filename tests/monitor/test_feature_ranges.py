@@ -1,0 +1,44 @@
+"""The training set's feature ranges: the percentiles training writes into the card, the check of a window against
+them (inside, outside, an old card without them), and the shipped model's card holding them."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+
+from monitor import feature_ranges
+from monitor.feature_ranges import CARD_KEY, PERCENTILES, check, outside
+
+
+def test_percentiles_over_the_usable_rows():
+    rng = np.random.default_rng(0)
+    x = np.column_stack([rng.normal(size=1000), np.full(1000, np.nan), rng.uniform(size=1000)])
+    x[::10, 2] = np.nan  # a feature undefined in some windows: its range is over the others
+    gated = np.full((5, 3), np.nan)  # windows the gate refused: no row of theirs counts
+    r = feature_ranges.feature_ranges(np.vstack([x, gated]), ["a", "never", "c"])
+    assert r["percentiles"] == [0.5, 99.5] and r["windows"] == 1000
+    assert r["ranges"]["a"] == pytest.approx(list(np.percentile(x[:, 0], PERCENTILES)))
+    assert r["ranges"]["c"] == pytest.approx(list(np.percentile(x[np.isfinite(x[:, 2]), 2], PERCENTILES)))
+    assert r["ranges"]["never"] is None
+
+
+def test_a_window_inside_and_outside():
+    ranges = {"percentiles": [0.5, 99.5], "windows": 10, "ranges": {"a": [0.0, 1.0], "b": [-5.0, 5.0], "n": None}}
+    assert outside({"a": 0.5, "b": 5.0, "n": 3.0, "other": 9.0, "u": None}, ranges) == {}
+    assert outside({"a": 1.5, "b": -6.0, "n": 3.0}, ranges) == {"a": [1.5, 0.0, 1.0], "b": [-6.0, -5.0, 5.0]}
+    card = {"model_hash": "f" * 64, CARD_KEY: ranges}
+    assert check(card, {"a": 2.0}) == {"a": [2.0, 0.0, 1.0]}
+    assert check(card, {}) is None  # a refused or implausible window has no features to check
+    assert feature_ranges.describe({"a": [2.0, 0.0, 1.0]}) == \
+        "1 feature beyond the training set's 0.5–99.5 % range: a 2 (training 0 … 1)"
+
+
+def test_an_old_card_is_not_checked_and_said_once(caplog):
+    card = {"model_hash": "0123456789ab" + "0" * 52}
+    with caplog.at_level(logging.WARNING, logger="monitor.feature_ranges"):
+        assert check(card, {"a": 1.0}) is None
+        assert check(card, {"a": 2.0}) is None
+    said = [r.getMessage() for r in caplog.records]
+    assert len(said) == 1 and "model 0123456789ab: its card holds no feature ranges" in said[0]
