@@ -285,7 +285,9 @@ def _add_sensor(sub) -> None:
                                    "sends the meter frames and waveform blocks of monitor/ingest/epg.dbc in real "
                                    "time (or --speed X), the simulation running ahead in a worker process. "
                                    "--truth writes the ground-truth timeline (each stretch's label from the "
-                                   "simulator's labeller) that epg monitor/replay --truth score against.")
+                                   "simulator's labeller) that epg monitor/replay --truth score against. The meter "
+                                   "frames' GearTemperature is EPG_AMBIENT_TEMPERATURE_C (20 °C) plus each "
+                                   "stretch's temperature rise: what epg monitor --store subtracts again.")
     p.add_argument("--bus", metavar="IFACE:CHANNEL", help="python-can interface and channel, e.g. socketcan:vcan0 "
                                                           "(default: python-can's configuration)")
     fd = p.add_mutually_exclusive_group()
@@ -341,9 +343,11 @@ def _sensor(args: argparse.Namespace) -> int:
 
     import can
 
+    from monitor.cli import load_settings
     from monitor.ingest.bus import bus_factory
     from monitor.ingest.codec import CHANNEL_SETS
     from monitor.ingest.sensor import DEFAULT_SENSOR, ScenarioSender, write_timeline
+    from monitor.store.settings import StoreSettings
 
     if args.duration is not None and not args.duration > 0:
         raise ParameterError(f"--duration must be positive, got {args.duration}")
@@ -353,6 +357,7 @@ def _sensor(args: argparse.Namespace) -> int:
     if args.truth is not None and not args.truth.parent.is_dir():
         raise ParameterError(f"--truth {args.truth}: no such folder")
     sensor = replace(DEFAULT_SENSOR, current_snr_db=args.snr_db, voltage_snr_db=args.snr_db)
+    ambient_c = load_settings(StoreSettings, "EPG_").ambient_temperature_c  # what the monitor subtracts again
     channels = {"phase-a": 0b000001, "currents": 0b000111, "all": 0b111111}[args.channels]
     try:
         bus = bus_factory(args.bus)()
@@ -370,7 +375,8 @@ def _sensor(args: argparse.Namespace) -> int:
 
     sender = ScenarioSender(bus, scenario, sensor=sensor, node=args.node, fd=args.fd, channels=channels,
                             speed=args.speed, until_s=args.duration, truth=not args.no_labels,
-                            seed=scenario.seed, lead_s=args.lead, lead_in_s=args.lead_in, on_truth=on_truth)
+                            seed=scenario.seed, lead_s=args.lead, lead_in_s=args.lead_in, on_truth=on_truth,
+                            ambient_c=ambient_c)
     print(f"epg sensor: {scenario.name!r} ({len(scenario.stretches)} stretches, "
           f"{sender.timeline()['duration_s']:g} s) as node {args.node} on {args.bus or 'the configured bus'}, "
           f"{'CAN FD' if args.fd else 'classic CAN'}, {CHANNEL_SETS[channels]}, {args.speed:g} x real time",

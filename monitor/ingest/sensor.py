@@ -131,13 +131,15 @@ class ScenarioSender:
     the labels; ``on_truth(dict)`` is called with each stretch's truth as it comes. ``lead_in_s``: scenario time
     simulated and measured before the first frame, never sent (the stream's sample 0 is the scenario's t =
     ``lead_in_s``, the timeline says so); ``together``: a barrier the senders of several nodes share, so that
-    their clocks start at once (each waits for its own lead first)."""
+    their clocks start at once (each waits for its own lead first). ``ambient_c``: the ambient the meter frames'
+    GearTemperature adds each stretch's temperature rise to (what a monitor subtracts again:
+    ``EPG_AMBIENT_TEMPERATURE_C``)."""
 
     def __init__(self, bus: can.BusABC, scenario: Scenario, *, sensor: SensorModel = DEFAULT_SENSOR, node: int = 1,
                  fd: bool = True, channels: int = 0b111111, speed: float = 1.0, until_s: float | None = None,
                  truth: bool = True, seed: int = 0, send_timeout_s: float = 0.05, lead_s: float | None = None,
                  lead_in_s: float = 0.0, together: threading.Barrier | None = None,
-                 on_truth: Callable[[dict], None] | None = None) -> None:
+                 on_truth: Callable[[dict], None] | None = None, ambient_c: float = 20.0) -> None:
         if not speed > 0:
             raise ParameterError(f"the speed must be positive, got {speed}")
         if until_s is not None and not until_s > 0:
@@ -155,6 +157,9 @@ class ScenarioSender:
         if not 0 <= lead_in_s < end_s:
             raise ParameterError(f"the lead-in must be in [0, {end_s:g}) s (the stream's length), got {lead_in_s} s")
         self.lead_in_s, self.together = lead_in_s, together
+        self.ambient_c = ambient_c
+        #: each stretch's gear temperature (°C) in its meter frames: the ambient plus its temperature rise
+        self.gear_temperature_c = [ambient_c + op.temperature_rise_c for op in scenario.operating_points()]
         self.start_chunks = START_CHUNKS if lead_s is None else max(1, round(lead_s / CHUNK_S))
         self.stop_event = threading.Event()
         self.truths: list[dict] = []
@@ -187,6 +192,7 @@ class ScenarioSender:
         clock (``wall_start_s``: the epoch time of the stream's sample 0, scenario t = ``lead_in_s``; ``slips``) and
         each stretch's truth."""
         return {"scenario": self.scenario.to_dict(), "sensor": asdict(self.sensor), "node": self.node, "fd": self.fd,
+                "ambient_c": self.ambient_c,
                 "channels": CHANNEL_SETS[self.channels], "fs_hz": self.sensor.fs_hz, "speed": self.speed,
                 "duration_s": self.scenario.duration_s if self.until_s is None
                 else min(self.until_s, self.scenario.duration_s),
@@ -275,7 +281,8 @@ class ScenarioSender:
                 self.error = item[1]
                 log.error("sensor stream ended early: %s", item[1])
                 return False
-            _, _, current, voltage = item
+            _, stretch, current, voltage = item
+            framer.gear_temperature_c = self.gear_temperature_c[stretch]
             cur = current[:, 0] if self.channels == 0b000001 else current
             frames = framer.frames(cur, voltage if self.channels >> 3 else None)
             self.stats["chunks"] += 1

@@ -19,16 +19,20 @@ from can_streams import Kept, frames, ingestion, signals
 
 from epg.cli import main as epg
 from monitor.ingest.bus import bus_factory
+from monitor.ingest.ingestion import Ingestion, LocalClassifier
 from monitor.ingest.live import Monitor
 from monitor.ingest.recorder import StoreRecorder, parse_mapping
 from monitor.ingest.samples import LOGS
+from monitor.ingest.sensor import ScenarioSender
 from monitor.ingest.settings import IngestSettings
 from monitor.model_card import read_card
 from monitor.models import DEFAULT_MODEL
-from monitor.serving import card_path, card_version
+from monitor.serving import card_path, card_version, load_served
 from monitor.store import assets, db, history, readings
 from monitor.store.history import HistoryWriter, Retention
+from monitor.store.settings import StoreSettings
 from sim.params import ParameterError
+from sim.scenario import Scenario, Stretch
 
 FD6 = LOGS[0]
 
@@ -133,3 +137,47 @@ def test_a_failing_store_never_stops_the_bus_loop(tmp_path):
     with sessions() as s:
         assert len(history.history(s, "mill-1", limit=100)[0]) == len(results) == events["store_written"]
     engine.dispose()
+
+
+@pytest.mark.slow
+def test_the_sensor_sends_each_stretch_temperature_and_the_monitor_stores_its_rise(tmp_path):
+    """``epg sensor``'s meter frames carry the ambient plus each stretch's temperature rise; the CAN monitor's
+    store, subtracting the same setting (EPG_AMBIENT_TEMPERATURE_C, 25 °C here), keeps the stretch's rise as each
+    window's reading: a real virtual bus between a ScenarioSender and the live monitor with the shipped model."""
+    settings = StoreSettings(data_dir=tmp_path, ambient_temperature_c=25.0)
+    engine, sessions = _store(settings.store_url, "gear-1")
+    served = load_served(DEFAULT_MODEL)
+    ing = Ingestion(LocalClassifier(served), served.asset, model_fs_hz=served.sample_rate_hz,
+                    window_s=served.window_s, hop_s=0.5)
+    writer = HistoryWriter(sessions, Retention(), count=ing.stats.count)
+    ing.on_result = StoreRecorder(writer, {1: "gear-1"}, source="can", window_s=served.window_s,
+                                  model_version=served.version, ambient_c=settings.ambient_temperature_c)
+    channel = f"epg-temperature-{time.monotonic_ns()}"
+    results: list[dict] = []
+    monitor = Monitor(bus_factory(f"virtual:{channel}"), ing, IngestSettings(), emit=results.append, model_hash=None)
+    scenario = Scenario("warming", (Stretch(2.5, current_a=20.0, temperature_rise_c=30.0),
+                                    Stretch(2.5, temperature_rise_c=70.0)))
+    thread = threading.Thread(target=monitor.run, daemon=True)
+    thread.start()
+    while monitor.bus is None:
+        time.sleep(0.01)
+    with can.Bus(interface="virtual", channel=channel, fd=True) as tx:
+        sender = ScenarioSender(tx, scenario, truth=False, speed=2.0, lead_s=scenario.duration_s + 1.0,
+                                ambient_c=settings.ambient_temperature_c)
+        sender.run()
+    deadline = time.monotonic() + 30
+    while len(results) < 8:  # 5 s of stream: windows of 1 s every 0.5 s
+        assert time.monotonic() < deadline, (len(results), sender.error)
+        time.sleep(0.05)
+    monitor.stop_event.set()
+    thread.join(30)
+    writer.close()
+    assert sender.error is None and sender.gear_temperature_c == [55.0, 95.0]
+    with sessions() as s:
+        rises = [r.temperature_rise_c for r in readings.readings(s, "gear-1")]
+    engine.dispose()
+    # each window's reading is the latest meter frame's: the first stretch's rise, then the second's (a window
+    # ending at the change may have either)
+    assert len(rises) == len(results) >= 8 and rises[0] == pytest.approx(30.0) and rises[-1] == pytest.approx(70.0)
+    assert all(r == pytest.approx(30.0) or r == pytest.approx(70.0) for r in rises)
+    assert rises == sorted(rises)
