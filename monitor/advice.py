@@ -5,9 +5,10 @@ The readings are what a plant has: the RMS stator current of each phase (an amme
 voltmeter), the gear's temperature rise and an estimated wear. The current is mapped to the model's knob, the
 paper's referred rotor current I₂′, through the asset's T-circuit (:func:`sim.motor.knob_current_a`); the regime
 comes from the atlas (:mod:`monitor.atlas`, whose module text states the interpolation rule). Along a knob the
-class changes, by that rule, halfway between two grid values of different class: a boundary is given there, to
-within half a grid spacing. A reading outside the atlas, or a current the motor cannot carry at that voltage, is
-"outside the model's range": no regime, no window, never a guess.
+class changes, by that rule, halfway between two grid values of different decided class, and at an undecided grid
+value next to a decided one (whose class holds up to it): a boundary is given there, to within half a grid spacing
+(a whole one next to an undecided value). A reading outside the atlas, or a current the motor cannot carry at that
+voltage, is "outside the model's range": no regime, no window, never a guess.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from monitor.atlas import ATLAS_KNOBS, Atlas, regime_class
+from monitor.atlas import ATLAS_KNOBS, UNDECIDED, Atlas, regime_class
 from sim import motor as mot
 from sim.asset import Asset
 from sim.params import KNOBS, ParameterError
@@ -91,8 +92,9 @@ def advise(atlas: Atlas, asset: Asset, readings: Readings) -> Advice:
     m = asset.motor
     about = {"preset": atlas.meta["preset"], "preset_sha256": atlas.meta["preset_sha256"],
              "ranges": {k: list(atlas.range(k)) for k in ATLAS_KNOBS},
-             "rule": "the label of the nearest grid point (in grid spacings); 'boundary' when the grid points "
-                     "around disagree; boundaries halfway between grid values of different class"}
+             "rule": "the label of the nearest grid point the labeller decided (in grid spacings; equally near: "
+                     "the least stable class); 'boundary' when the grid points around disagree; boundaries halfway "
+                     "between grid values of different decided class, or at an undecided one"}
     try:
         knob = readings.current_a if readings.current_a is not None else \
             mot.knob_current_a(m, readings.stator_rms_a, readings.voltage_v)
@@ -120,31 +122,39 @@ def _axis_labels(atlas: Atlas, point: dict[str, float], knob: str) -> list[str]:
 
 
 def _boundaries(atlas: Atlas, point: dict[str, float], knob: str) -> dict:
-    """The nearest change of class below and above the point along ``knob`` (halfway between the grid values): where
-    it lies, the class beyond it and how far the point is from it."""
-    a, labels = atlas.axes[knob], _axis_labels(atlas, point, knob)
-    x = point[knob]
-    changes = [(float((a[i] + a[i + 1]) / 2), labels[i], labels[i + 1]) for i in range(len(a) - 1)
-               if labels[i] != labels[i + 1]]
+    """The nearest change of class below and above the point along ``knob`` (:func:`runs`): where it lies, the class
+    beyond it and how far the point is from it."""
+    spans, x = runs(atlas.axes[knob], _axis_labels(atlas, point, knob)), point[knob]
+    changes = [(lo, before, cls) for (_, _, before), (lo, _, cls) in zip(spans, spans[1:], strict=False)]
     below = [c for c in changes if c[0] <= x]
     above = [c for c in changes if c[0] > x]
     return {"below": {"at": below[-1][0], "regime": below[-1][1], "distance": x - below[-1][0]} if below else None,
             "above": {"at": above[0][0], "regime": above[0][2], "distance": above[0][0] - x} if above else None}
 
 
+def runs(a: np.ndarray, labels: list[str]) -> list[tuple[float, float, str]]:
+    """The axis ``a`` cut into runs of one class, (low, high, class), from the classes ``labels`` at its values, by
+    the atlas's rule in one dimension: between two values of one class, that class; next to an undecided value, the
+    decided neighbour's class up to it; between two decided classes, each up to halfway."""
+    pieces = []
+    for lo, hi, left, right in zip(a[:-1], a[1:], labels[:-1], labels[1:], strict=True):
+        lo, hi = float(lo), float(hi)
+        if left == right or UNDECIDED in (left, right):
+            pieces.append((lo, hi, right if left == UNDECIDED else left))
+        else:
+            pieces += [(lo, (lo + hi) / 2, left), ((lo + hi) / 2, hi, right)]
+    out: list[tuple[float, float, str]] = []
+    for lo, hi, cls in pieces:
+        if out and out[-1][2] == cls:
+            out[-1] = (out[-1][0], hi, cls)
+        else:
+            out.append((lo, hi, cls))
+    return out
+
+
 def _periodic_intervals(a: np.ndarray, labels: list[str]) -> list[tuple[float, float]]:
-    """Runs of grid values of the safe class, each end halfway to the neighbouring value of another class (or at
-    the grid's end)."""
-    runs, start = [], None
-    for i, lab in enumerate(labels):
-        if lab == SAFE_CLASS and start is None:
-            start = float(a[0]) if i == 0 else float((a[i - 1] + a[i]) / 2)
-        if lab != SAFE_CLASS and start is not None:
-            runs.append((start, float((a[i - 1] + a[i]) / 2)))
-            start = None
-    if start is not None:
-        runs.append((start, float(a[-1])))
-    return runs
+    """The runs of the safe class (:func:`runs`)."""
+    return [(lo, hi) for lo, hi, cls in runs(a, labels) if cls == SAFE_CLASS]
 
 
 def _current_window(atlas: Atlas, point: dict[str, float], m) -> dict:

@@ -9,10 +9,14 @@ content hash — so that a changed preset is one rerun of the command, and a sta
 
 Interpolation rule (what :meth:`Atlas.expected` answers between grid points): the regime is a class, so it is not
 averaged. The point's *cell* is the 2^d grid points around it (an axis on which it sits on a node contributes that
-node only). The expected regime is the label of the cell's nearest grid point, distances measured in grid
-spacings along each axis (halfway: the higher one); when the cell's points do not all carry that label the answer
-says so (``boundary``: a regime boundary crosses the cell, and the point may lie on either side). Outside the grid
-on any axis there is no answer (``outside the model's range``), never an extrapolation.
+node only). The expected regime is the label of the cell's nearest grid point *that the labeller decided*,
+distances measured in grid spacings (Euclidean over the axes); ``uncertain`` — the labeller's "no decision" at that
+grid point, not a regime of the gear — answers only where no point of the cell is decided. Points equally near
+(a point halfway between two grid values) give the least stable of their classes (:data:`RISK`: chaotic before
+quasi-periodic before periodic; a failed run before all): an advice never promises periodic on evidence split
+evenly. When the cell's points do not all carry the answer's label the answer says so (``boundary``: a regime
+boundary or an undecided grid point is in the cell, and the point may lie on either side). Outside the grid on any
+axis there is no answer (``outside the model's range``), never an extrapolation.
 """
 
 from __future__ import annotations
@@ -48,6 +52,11 @@ DEFAULT_AXES: dict[str, tuple[float, ...]] = {
 #: The labeller's lengths for the atlas: the paper comparison's 2000 section points, a 500-return exponent.
 DEFAULT_OPTIONS = LabelOptions(section_points=2000, lyapunov_returns=500)
 
+
+#: The labeller's label where it did not decide: no regime, so it never stands for the grid points around it.
+UNDECIDED = "uncertain"
+#: Classes by how much they ask of an operator, least first: of grid points equally near, the last one here wins.
+RISK = ("periodic", "quasi_periodic", "chaotic", "failed")
 
 #: Relative distance (of an axis's span) within which a value is taken as the grid value it is next to.
 SNAP = 1e-9
@@ -250,8 +259,30 @@ class Atlas:
             else:
                 corners.append((hi - 1, hi))
                 frac.append((point[k] - a[hi - 1]) / (a[hi] - a[hi - 1]))
-        near = tuple(c[0] if len(c) == 1 or f < 0.5 else c[1] for c, f in zip(corners, frac, strict=True))
-        cell = tuple(self.labels[idx] for idx in itertools.product(*corners))
+        cell = list(itertools.product(*corners))
+        labels = [self.labels[idx] for idx in cell]
+        near = nearest_decided(cell, labels, [c[0] for c in corners], frac)
         label = self.labels[near]
         nearest = {k: float(self.axes[k][i]) for k, i in zip(ATLAS_KNOBS, near, strict=True)}
-        return Lookup(label, any(c != label for c in cell), tuple(sorted(set(cell))), nearest, {})
+        return Lookup(label, any(c != label for c in labels), tuple(sorted(set(labels))), nearest, {})
+
+
+def nearest_decided(cell: list[tuple[int, ...]], labels: list[str], low: list[int],
+                    frac: list[float]) -> tuple[int, ...]:
+    """The grid point of ``cell`` (index tuples, ``labels`` theirs) that answers for a point at fractions ``frac``
+    of each axis's spacing above the cell's ``low`` indices, by the module's rule: the nearest decided one, of those
+    equally near the least stable class (:data:`RISK`), the higher index among equals; all undecided: the nearest."""
+    def distance(idx: tuple[int, ...]) -> float:
+        return sum((f if i == lo else 1.0 - f) ** 2 for i, lo, f in zip(idx, low, frac, strict=True))
+
+    decided = [(idx, lab) for idx, lab in zip(cell, labels, strict=True) if lab != UNDECIDED]
+    pool = decided or list(zip(cell, labels, strict=True))
+    best = min(distance(idx) for idx, _ in pool)
+    ties = [(idx, lab) for idx, lab in pool if distance(idx) <= best + 1e-12]
+    return max(ties, key=lambda t: (risk(t[1]), t[0]))[0]
+
+
+def risk(label: str) -> int:
+    """A label's place in :data:`RISK` (-1 for the undecided)."""
+    cls = regime_class(label)
+    return RISK.index(cls) if cls in RISK else -1

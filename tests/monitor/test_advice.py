@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from scripted_atlas import write_scripted_atlas
 
 from epg.cli import main
-from monitor.advice import OUTSIDE, Readings, advise
+from monitor.advice import OUTSIDE, Readings, advise, runs
 from monitor.atlas import Atlas, parse_axes
 from sim import motor as mot
 from sim.asset import Asset
@@ -48,6 +49,25 @@ def test_between_grid_points_the_nearest_decides_and_a_boundary_is_said(atlas):
     assert a.regime == "periodic-1" and a.expected["boundary"] and a.expected["cell"] == ["chaotic", "periodic-1"]
     a = advise(atlas, ASSET, Readings(voltage_v=380, temperature_rise_c=50, wear_um=0, current_a=14.0))
     assert a.regime == "chaotic" and a.expected["boundary"]
+
+
+def test_an_undecided_grid_point_does_not_stand_for_its_cell_and_a_tie_is_the_less_stable_class(atlas):
+    """The scripted atlas is undecided at no load, chaotic at 10 A, periodic from 20 A (at 50 °C, new flanks)."""
+    at = {"voltage_v": 380, "temperature_rise_c": 50, "wear_um": 0}
+    a = advise(atlas, ASSET, Readings(**at, current_a=3.0))  # nearer the undecided 0 A than the chaotic 10 A
+    assert a.regime == "chaotic" and a.expected["boundary"] and a.expected["cell"] == ["chaotic", "uncertain"]
+    assert a.expected["nearest_grid_point"]["current"] == 10.0
+    assert advise(atlas, ASSET, Readings(**at, current_a=0.0)).regime == "uncertain"  # on the grid point itself
+    # a cell with no decided point: undecided (0 A at any voltage, temperature and wear of the cell)
+    assert advise(atlas, ASSET, Readings(voltage_v=340, temperature_rise_c=25, wear_um=10, current_a=0.0)).regime \
+        == "uncertain"
+    for halfway in (15.0, 45.0):  # between chaotic and periodic-1: chaotic, never a promise of periodic
+        assert advise(atlas, ASSET, Readings(**at, current_a=halfway)).regime == "chaotic"
+    assert runs(np.array([0.0, 5.0, 10.0, 15.0, 20.0]), ["periodic", "uncertain", "periodic", "chaotic",
+                                                          "uncertain"]) == [(0.0, 12.5, "periodic"),
+                                                                            (12.5, 20.0, "chaotic")]
+    assert runs(np.array([0.0, 5.0, 10.0]), ["uncertain", "uncertain", "chaotic"]) == [(0.0, 5.0, "uncertain"),
+                                                                                     (5.0, 10.0, "chaotic")]
 
 
 def test_the_stator_current_reaches_the_knob_through_the_t_circuit(atlas):
