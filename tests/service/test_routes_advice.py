@@ -13,8 +13,13 @@ import pytest
 from fastapi.testclient import TestClient
 from scripted_atlas import write_scripted_atlas
 
+from monitor.feature_ranges import CARD_KEY
+from monitor.model_card import read_card, write_card
+from monitor.models import DEFAULT_MODEL
+from monitor.serving import card_path
 from monitor.store import db, history
 from service.app import create_app
+from service.settings import Settings
 from sim import motor as mot
 from sim.presets import get_preset
 
@@ -111,3 +116,49 @@ def test_without_an_atlas_the_advice_is_unavailable(make_settings, tmp_path):
         r = client.get("/v1/assets/gear-1/advice")
         assert r.status_code == 503 and "atlas" in r.json()["detail"][0]["msg"]
         assert client.get("/v1/assets/gear-1/findings").status_code == 200
+
+
+def _json_window(window, **extra) -> dict:
+    return {"current_a": window.current_a.T.tolist(), "voltage_v": window.voltage_v.T.tolist(),
+            "fs_hz": window.fs_hz, **extra}
+
+
+def test_windows_beyond_the_training_features_are_answered_stored_and_found(make_settings, tmp_path, window):
+    """A model whose card's ranges leave three of the window's features out: each answer names them, the history
+    stores them, and three such windows are an outside_envelope warning naming them; the shipped card (before
+    ranges) answers null and gives no such finding."""
+    with TestClient(create_app(make_settings(atlas_path=write_scripted_atlas(tmp_path / "atlas.parquet")))) as c:
+        assert c.put("/v1/assets/gear-1", json={"preset": "paper"}).status_code == 201
+        plain = [c.post("/v1/classify", json=_json_window(window, asset_id="gear-1")).json() for _ in range(3)]
+        findings = c.get("/v1/assets/gear-1/findings").json()["items"]
+    evidence = plain[0]["evidence"]
+    if CARD_KEY in read_card(card_path(DEFAULT_MODEL)):
+        assert plain[0]["outside_training_range"] == {}  # a window of the paper's baseline: inside
+    else:
+        assert plain[0]["outside_training_range"] is None
+    assert not [f for f in findings if f["kind"] == "outside_envelope"]
+
+    models = tmp_path / "models"
+    models.mkdir()
+    (models / "ranged.skops").write_bytes(DEFAULT_MODEL.read_bytes())
+    narrow = ("thd_db", "floor_noise_db", "spectral_entropy")
+    ranges = {k: ([v - 1.0, v + 1.0] if k not in narrow else [v + 1.0, v + 2.0]) if v is not None else None
+              for k, v in evidence.items()}
+    card = read_card(card_path(DEFAULT_MODEL))
+    write_card({**card, CARD_KEY: {"percentiles": [0.5, 99.5], "windows": 1, "ranges": ranges}},
+               card_path(models / "ranged.skops"))
+    settings = Settings(data_dir=tmp_path / "store2", atlas_path=tmp_path / "atlas.parquet", model_dir=models,
+                        model_name="ranged")
+    engine = db.engine_for(settings.store_url)
+    db.upgrade(engine)  # a store of its own: the first one's active model is the shipped one
+    engine.dispose()
+    with TestClient(create_app(settings)) as c:
+        assert c.put("/v1/assets/gear-2", json={"preset": "paper"}).status_code == 201
+        got = [c.post("/v1/classify", json=_json_window(window, asset_id="gear-2")).json() for _ in range(3)]
+        rows = c.get("/v1/assets/gear-2/history").json()["items"]
+        found = [f for f in c.get("/v1/assets/gear-2/findings").json()["items"] if f["kind"] == "outside_envelope"]
+    assert set(got[0]["outside_training_range"]) == set(narrow)
+    assert got[0]["outside_training_range"]["thd_db"] == [evidence["thd_db"], evidence["thd_db"] + 1.0,
+                                                          evidence["thd_db"] + 2.0]
+    assert [r["outside_training_range"] for r in rows] == [got[0]["outside_training_range"]] * 3
+    assert [f["severity"] for f in found] == ["warning"] and set(found[0]["evidence"]["features"]) == set(narrow)
