@@ -73,33 +73,52 @@ def _add_feature_ranges(sub) -> None:
                                    "percentiles over the windows it was trained on (the dataset the card names, at "
                                    "the card's SNR levels, noise draws and seed, through the model's feature step), "
                                    "written into MODEL's card. Refused unless the dataset's hash is the card's "
-                                   "dataset_hash.")
+                                   "dataset_hash, or (--refit, for a regenerated dataset: its description names "
+                                   "another code revision) the model fitted again on its windows is the card's "
+                                   "model (model_hash): the same training windows.")
     p.add_argument("--model", type=Path, required=True, help="model file (.skops, its .card.json beside it)")
     p.add_argument("--dataset", type=Path, required=True, help="the dataset the model was trained on")
+    p.add_argument("--refit", action="store_true",
+                   help="when the dataset's hash differs, fit the model again on it (not saved) and accept the "
+                        "dataset only if that fit's model_hash is the card's")
     p.set_defaults(func=_feature_ranges)
 
 
 def _feature_ranges(args: argparse.Namespace) -> int:
+    import copy
+
+    from monitor.classifier import model_hash
     from monitor.feature_ranges import CARD_KEY
     from monitor.model_card import write_card
     from monitor.serving import card_path
-    from monitor.training import training_feature_ranges, training_features
+    from monitor.training import fit_head, training_feature_ranges, training_features
 
     served = served_model(args.model)
     card = served.card
     data = _labelled(args.dataset)
-    if data.source_hash != card.get("dataset_hash"):
+    same_hash = data.source_hash == card.get("dataset_hash")
+    if not same_hash and not args.refit:
         raise ParameterError(f"--dataset {args.dataset}: its hash {data.source_hash[:16]} is not the card's "
-                             f"dataset_hash {str(card.get('dataset_hash'))[:16]}: not the set the model was trained on")
+                             f"dataset_hash {str(card.get('dataset_hash'))[:16]}: not the set the model was trained on "
+                             "(a regenerated dataset: --refit checks it by the model it fits)")
     cv = card["metrics"]["cv"]
     levels = [None if s == "clean" else float(s) for s in cv["snr_levels_db"]]
     t0 = time.perf_counter()
-    _, features = training_features(served.model, data, snr_levels=levels, noise_draws=int(cv["noise_draws"]),
-                                    seed=int(card["seed"]))
+    refit = copy.deepcopy(served.model)  # a copy, not a clone: its estimators' parameters exactly as trained
+    full, features = training_features(refit, data, snr_levels=levels, noise_draws=int(cv["noise_draws"]),
+                                       seed=int(card["seed"]))
+    how = "its hash is the card's dataset_hash"
+    if not same_hash:
+        fit_head(refit, features, full)
+        if model_hash(refit) != card["model_hash"]:
+            raise ParameterError(f"--dataset {args.dataset}: the model fitted on it has hash {model_hash(refit)[:16]}, "
+                                 f"not the card's {card['model_hash'][:16]}: not the windows the model was trained on")
+        how = (f"its hash {data.source_hash[:16]} differs from the card's {card['dataset_hash'][:16]}; the model "
+               "fitted again on it is the card's (model_hash)")
     ranges = training_feature_ranges(served.model, features)
     write_card({**card, CARD_KEY: ranges}, card_path(args.model))
-    print(f"wrote the feature ranges of {ranges['windows']} training windows ({len(features)} in all, "
-          f"{time.perf_counter() - t0:.0f} s) into {card_path(args.model)}")
+    print(f"wrote the feature ranges of {ranges['windows']} usable training windows ({len(features)} in all; "
+          f"{time.perf_counter() - t0:.0f} s) into {card_path(args.model)}: the dataset is the model's ({how})")
     return 0
 
 

@@ -301,6 +301,22 @@ def test_train_evaluate_classify_commands(labelled, tmp_path, capsys):
     assert list(ranges["ranges"]) == card["features"] and ranges["percentiles"] == [0.5, 99.5]
     assert 0 < ranges["windows"] <= card["metrics"]["windows"]
     assert all(lo <= hi for lo, hi in filter(None, ranges["ranges"].values()))
+    # an older card without them gets the same ranges from its dataset: by its hash, or (a regenerated dataset
+    # whose description differs) by the model fitted again on it being the card's; another dataset is refused
+    card_file = models / "default.card.json"
+    older = {k: v for k, v in card.items() if k != "feature_ranges"}
+    card_file.write_text(json.dumps(older))
+    assert main(["feature-ranges", "--model", str(models / "default.skops"), "--dataset", str(ds)]) == 0
+    assert json.loads(card_file.read_text())["feature_ranges"] == ranges
+    card_file.write_text(json.dumps({**older, "dataset_hash": "0" * 64}))
+    assert main(["feature-ranges", "--model", str(models / "default.skops"), "--dataset", str(ds)]) == 2
+    assert "--refit" in capsys.readouterr().err
+    assert main(["feature-ranges", "--model", str(models / "default.skops"), "--dataset", str(ds), "--refit"]) == 0
+    assert json.loads(card_file.read_text())["feature_ranges"] == ranges
+    card_file.write_text(json.dumps({**older, "dataset_hash": "0" * 64, "model_hash": "1" * 64}))
+    assert main(["feature-ranges", "--model", str(models / "default.skops"), "--dataset", str(ds), "--refit"]) == 2
+    assert "not the windows the model was trained on" in capsys.readouterr().err
+    card_file.write_text(json.dumps(card))
     assert main(["evaluate", "--dataset", str(ds), "--model", str(models / "default.skops"), "--bootstrap", "20"]) == 0
     report = json.loads((models / "evaluation" / "evaluation.json").read_text())
     assert set(report["snr"]) == {"clean", "70 dB", "50 dB", "30 dB"}
