@@ -89,7 +89,7 @@ def _feature_ranges(args: argparse.Namespace) -> int:
 
     from monitor.classifier import model_hash
     from monitor.feature_ranges import CARD_KEY
-    from monitor.model_card import write_card
+    from monitor.model_card import RANGES_VALIDITY, write_card
     from monitor.serving import card_path
     from monitor.training import fit_head, training_feature_ranges, training_features
 
@@ -116,7 +116,10 @@ def _feature_ranges(args: argparse.Namespace) -> int:
         how = (f"its hash {data.source_hash[:16]} differs from the card's {card['dataset_hash'][:16]}; the model "
                "fitted again on it is the card's (model_hash)")
     ranges = training_feature_ranges(served.model, features)
-    write_card({**card, CARD_KEY: ranges}, card_path(args.model))
+    validity = list(card.get("validity", []))
+    if RANGES_VALIDITY not in validity:
+        validity.append(RANGES_VALIDITY)
+    write_card({**card, "validity": validity, CARD_KEY: ranges}, card_path(args.model))
     print(f"wrote the feature ranges of {ranges['windows']} usable training windows ({len(features)} in all; "
           f"{time.perf_counter() - t0:.0f} s) into {card_path(args.model)}: the dataset is the model's ({how})")
     return 0

@@ -16,6 +16,10 @@ from sim.asset import Asset
 
 LIBRARIES = ("numpy", "scipy", "scikit-learn", "lightgbm", "skops", "numba")
 
+#: What a card with feature ranges says of them (``epg feature-ranges`` adds it to an older card with the ranges).
+RANGES_VALIDITY = ("A window whose features lie beyond the training set's 0.5–99.5 % range (feature_ranges) is "
+                   "answered with those features named (outside_training_range): its label is an extrapolation.")
+
 VALIDITY = [
     "Trained on simulated windows only (epg's coupled motor–planetary-gear model, sim/); never validated on "
     "measurements from a real motor or gearbox.",
@@ -25,8 +29,7 @@ VALIDITY = [
     "envelope of the model).",
     "Windows the quality gate refuses or the plausibility check rejects, and windows whose top class probability "
     "is under min_probability, are answered 'unknown' with reasons.",
-    "A window whose features lie beyond the training set's 0.5–99.5 % range (feature_ranges) is answered with "
-    "those features named (outside_training_range): its label is an extrapolation.",
+    RANGES_VALIDITY,
 ]
 
 
