@@ -42,3 +42,15 @@ def test_an_old_card_is_not_checked_and_said_once(caplog):
         assert check(card, {"a": 2.0}) is None
     said = [r.getMessage() for r in caplog.records]
     assert len(said) == 1 and "model 0123456789ab: its card holds no feature ranges" in said[0]
+
+
+def test_epg_classify_prints_the_features_beyond():
+    from monitor.serving import format_answer
+
+    answer = {"label": "chaotic", "status": "classified", "probabilities": {"chaotic": 0.9}, "period": None,
+              "quality": {"ok": True, "reasons": []}, "reasons": [],
+              "model": {"name": "default", "version": "v", "hash": "0" * 64}, "outside_training_range": None}
+    assert "training range" not in format_answer(answer)
+    text = format_answer({**answer, "outside_training_range": {"thd_db": [-10.0, -80.0, -20.0]}})
+    assert "training range: 1 feature beyond the training set's 0.5–99.5 % range: thd_db -10 (training -80 … -20)" \
+        in text.splitlines()
