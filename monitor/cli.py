@@ -81,6 +81,9 @@ def _add_feature_ranges(sub) -> None:
     p.add_argument("--refit", action="store_true",
                    help="when the dataset's hash differs, fit the model again on it (not saved) and accept the "
                         "dataset only if that fit's model_hash is the card's")
+    p.add_argument("--unverified", action="store_true",
+                   help="write the ranges even when neither check holds (a regenerated dataset whose windows are not "
+                        "provably the training set's): the card's feature_ranges then says so (verified: null)")
     p.set_defaults(func=_feature_ranges)
 
 
@@ -97,7 +100,7 @@ def _feature_ranges(args: argparse.Namespace) -> int:
     card = served.card
     data = _labelled(args.dataset)
     same_hash = data.source_hash == card.get("dataset_hash")
-    if not same_hash and not args.refit:
+    if not (same_hash or args.refit or args.unverified):
         raise ParameterError(f"--dataset {args.dataset}: its hash {data.source_hash[:16]} is not the card's "
                              f"dataset_hash {str(card.get('dataset_hash'))[:16]}: not the set the model was trained on "
                              "(a regenerated dataset: --refit checks it by the model it fits)")
@@ -107,21 +110,30 @@ def _feature_ranges(args: argparse.Namespace) -> int:
     refit = copy.deepcopy(served.model)  # a copy, not a clone: its estimators' parameters exactly as trained
     full, features = training_features(refit, data, snr_levels=levels, noise_draws=int(cv["noise_draws"]),
                                        seed=int(card["seed"]))
-    how = "its hash is the card's dataset_hash"
+    verified, note = "dataset_hash", "the dataset's hash is the card's dataset_hash"
     if not same_hash:
         fit_head(refit, features, full)
-        if model_hash(refit) != card["model_hash"]:
-            raise ParameterError(f"--dataset {args.dataset}: the model fitted on it has hash {model_hash(refit)[:16]}, "
-                                 f"not the card's {card['model_hash'][:16]}: not the windows the model was trained on")
-        how = (f"its hash {data.source_hash[:16]} differs from the card's {card['dataset_hash'][:16]}; the model "
-               "fitted again on it is the card's (model_hash)")
-    ranges = training_feature_ranges(served.model, features)
+        fitted = model_hash(refit)
+        if fitted == card["model_hash"]:
+            verified, note = "model_hash", (f"the dataset's hash {data.source_hash[:16]} differs from the card's "
+                                            f"{str(card.get('dataset_hash'))[:16]}; the model fitted again on it is "
+                                            "the card's (model_hash)")
+        else:
+            mismatch = (f"the dataset's hash {data.source_hash[:16]} is not the card's "
+                        f"{str(card.get('dataset_hash'))[:16]} and the model fitted on it has hash {fitted[:16]}, not "
+                        f"the card's {card['model_hash'][:16]}")
+            if not args.unverified:
+                raise ParameterError(f"--dataset {args.dataset}: {mismatch}: not the windows the model was trained on")
+            verified, note = None, (f"unverified: {mismatch}; the ranges are this dataset's, not provably the "
+                                    "training set's")
+    ranges = {**training_feature_ranges(served.model, features), "dataset": str(args.dataset),
+              "dataset_hash": data.source_hash, "verified": verified, "note": note}
     validity = list(card.get("validity", []))
     if RANGES_VALIDITY not in validity:
         validity.append(RANGES_VALIDITY)
     write_card({**card, "validity": validity, CARD_KEY: ranges}, card_path(args.model))
     print(f"wrote the feature ranges of {ranges['windows']} usable training windows ({len(features)} in all; "
-          f"{time.perf_counter() - t0:.0f} s) into {card_path(args.model)}: the dataset is the model's ({how})")
+          f"{time.perf_counter() - t0:.0f} s) into {card_path(args.model)}: {note}")
     return 0
 
 

@@ -306,16 +306,24 @@ def test_train_evaluate_classify_commands(labelled, tmp_path, capsys):
     card_file = models / "default.card.json"
     older = {k: v for k, v in card.items() if k != "feature_ranges"}
     card_file.write_text(json.dumps(older))
-    assert main(["feature-ranges", "--model", str(models / "default.skops"), "--dataset", str(ds)]) == 0
-    assert json.loads(card_file.read_text())["feature_ranges"] == ranges
+
+    def added(*flags: str) -> dict | None:
+        command = ["feature-ranges", "--model", str(models / "default.skops"), "--dataset", str(ds), *flags]
+        return json.loads(card_file.read_text())["feature_ranges"] if main(command) == 0 else None
+
+    def core(r: dict) -> dict:
+        return {k: r[k] for k in ("percentiles", "windows", "ranges")}
+
+    got = added()
+    assert core(got) == ranges and got["verified"] == "dataset_hash"
     card_file.write_text(json.dumps({**older, "dataset_hash": "0" * 64}))
-    assert main(["feature-ranges", "--model", str(models / "default.skops"), "--dataset", str(ds)]) == 2
-    assert "--refit" in capsys.readouterr().err
-    assert main(["feature-ranges", "--model", str(models / "default.skops"), "--dataset", str(ds), "--refit"]) == 0
-    assert json.loads(card_file.read_text())["feature_ranges"] == ranges
+    assert added() is None and "--refit" in capsys.readouterr().err
+    got = added("--refit")
+    assert core(got) == ranges and got["verified"] == "model_hash"
     card_file.write_text(json.dumps({**older, "dataset_hash": "0" * 64, "model_hash": "1" * 64}))
-    assert main(["feature-ranges", "--model", str(models / "default.skops"), "--dataset", str(ds), "--refit"]) == 2
-    assert "not the windows the model was trained on" in capsys.readouterr().err
+    assert added("--refit") is None and "not the windows the model was trained on" in capsys.readouterr().err
+    got = added("--refit", "--unverified")
+    assert core(got) == ranges and got["verified"] is None and got["note"].startswith("unverified: ")
     card_file.write_text(json.dumps(card))
     assert main(["evaluate", "--dataset", str(ds), "--model", str(models / "default.skops"), "--bootstrap", "20"]) == 0
     report = json.loads((models / "evaluation" / "evaluation.json").read_text())
