@@ -7,9 +7,13 @@ import logging
 
 import numpy as np
 import pytest
+from test_default_model import committed_windows
 
 from monitor import feature_ranges
 from monitor.feature_ranges import CARD_KEY, PERCENTILES, check, outside
+from monitor.models import DEFAULT_MODEL
+from monitor.serving import answer, load_served
+from monitor.training import with_noise
 
 
 def test_percentiles_over_the_usable_rows():
@@ -54,3 +58,20 @@ def test_epg_classify_prints_the_features_beyond():
     text = format_answer({**answer, "outside_training_range": {"thd_db": [-10.0, -80.0, -20.0]}})
     assert "training range: 1 feature beyond the training set's 0.5–99.5 % range: thd_db -10 (training -80 … -20)" \
         in text.splitlines()
+
+
+def test_the_shipped_card_a_window_inside_and_the_same_window_noisier_than_training_outside():
+    """The shipped card's ranges (of the regenerated default dataset: docs/notes/advice2.md) hold every feature; a
+    committed window of the paper's baseline at 50 dB (a training level) is inside; at 40 dB — under what the model
+    was trained on, over the quality gate's limit — its noise floors and lines lie beyond, and the answer names them."""
+    served = load_served(DEFAULT_MODEL)
+    ranges = served.card[CARD_KEY]
+    assert list(ranges["ranges"]) == served.card["features"] and ranges["percentiles"] == [0.5, 99.5]
+    window = committed_windows(served.asset)["damping_0.16_wear_15um"]
+    assert answer(served, with_noise(window, 50.0, seed=1), 0.0)["outside_training_range"] == {}
+    noisy = answer(served, with_noise(window, 40.0, seed=1), 0.0)
+    assert noisy["status"] == "classified"
+    beyond = noisy["outside_training_range"]
+    assert {"floor_noise_db", "floor_mesh_db", "envelope_noise_db"} <= set(beyond)
+    value, low, high = beyond["floor_noise_db"]
+    assert value > high and [low, high] == ranges["ranges"]["floor_noise_db"]

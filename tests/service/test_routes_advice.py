@@ -124,18 +124,15 @@ def _json_window(window, **extra) -> dict:
 
 
 def test_windows_beyond_the_training_features_are_answered_stored_and_found(make_settings, tmp_path, window):
-    """A model whose card's ranges leave three of the window's features out: each answer names them, the history
-    stores them, and three such windows are an outside_envelope warning naming them; the shipped card (before
-    ranges) answers null and gives no such finding."""
+    """The shipped card: a window of the paper's baseline is inside, no finding. A model whose card's ranges leave
+    three of the window's features out: each answer names them, the history stores them, and three such windows
+    are an outside_envelope warning naming them."""
     with TestClient(create_app(make_settings(atlas_path=write_scripted_atlas(tmp_path / "atlas.parquet")))) as c:
         assert c.put("/v1/assets/gear-1", json={"preset": "paper"}).status_code == 201
         plain = [c.post("/v1/classify", json=_json_window(window, asset_id="gear-1")).json() for _ in range(3)]
         findings = c.get("/v1/assets/gear-1/findings").json()["items"]
     evidence = plain[0]["evidence"]
-    if CARD_KEY in read_card(card_path(DEFAULT_MODEL)):
-        assert plain[0]["outside_training_range"] == {}  # a window of the paper's baseline: inside
-    else:
-        assert plain[0]["outside_training_range"] is None
+    assert plain[0]["outside_training_range"] == {}  # a window of the paper's baseline at 50 dB: inside
     assert not [f for f in findings if f["kind"] == "outside_envelope"]
 
     models = tmp_path / "models"
