@@ -2,6 +2,7 @@
 ``epg bifurcate`` at the same points, with the atlas's own labeller options, other knobs at the paper's baseline.
 
     python3 bench/advice_agreement.py [--atlas monitor/models/atlas/atlas.parquet] [--out bench-out/advice]
+                                      [--points check|other]
 
 Runs (or resumes) ``epg bifurcate --fresh --param current`` and ``--param voltage`` (independent points from the
 steady state, as the atlas's) into OUT, then asks :func:`monitor.advice.advise` at each swept value (the knob I₂′
@@ -31,10 +32,13 @@ from sim.presets import get_preset
 #: computation, the same labeller from the same state: they agree by construction), so the check measures the
 #: interpolation rule against points the atlas never computed.
 SWEEPS = {"current": (2.5, 47.5, 10), "voltage": (215.0, 485.0, 10)}
+#: Other points between the grid values (``--points other``: a quarter of the current's 5 A spacing off the grid,
+#: every 15 V), to test a rule on points other than those it was judged by.
+OTHER_SWEEPS = {"current": (1.25, 48.75, 20), "voltage": (207.5, 492.5, 20)}
 
 
-def run_sweep(knob: str, atlas: Atlas, out: Path) -> float:
-    lo, hi, n = SWEEPS[knob]
+def run_sweep(knob: str, atlas: Atlas, out: Path, sweeps: dict = SWEEPS) -> float:
+    lo, hi, n = sweeps[knob]
     o = atlas.meta["options"]
     cmd = [sys.executable, "-m", "epg", "bifurcate", "--param", knob, "--from", str(lo), "--to", str(hi),
            "--points", str(n), "--section-points", str(o["section_points"]), "--lyapunov-returns",
@@ -78,11 +82,14 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--atlas", type=Path, default=DEFAULT_ATLAS)
     p.add_argument("--out", type=Path, default=Path("bench-out/advice"))
+    p.add_argument("--points", choices=("check", "other"), default="check",
+                   help="the done-when check's points (halfway between grid values), or others between them")
     args = p.parse_args()
     atlas = Atlas.load(args.atlas)
+    sweeps = SWEEPS if args.points == "check" else OTHER_SWEEPS
     totals = [0] * 6
-    for knob in SWEEPS:
-        wall = run_sweep(knob, atlas, args.out)
+    for knob in sweeps:
+        wall = run_sweep(knob, atlas, args.out, sweeps)
         print(f"epg bifurcate --fresh --param {knob}: {wall:.0f} s this run (load {os.getloadavg()[0]:.1f})")
         figures = agreement(knob, atlas, args.out)
         totals = [t + f for t, f in zip(totals, figures, strict=True)]
