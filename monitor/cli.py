@@ -18,6 +18,7 @@ from sim.presets import PRESETS
 def add_commands(sub) -> None:
     """Register the classifier's subcommands on ``sub`` (an argparse subparsers action)."""
     _add_train(sub)
+    _add_feature_ranges(sub)
     _add_evaluate(sub)
     _add_score(sub)
     _add_classify(sub)
@@ -50,10 +51,12 @@ def _train(args: argparse.Namespace) -> int:
     data = _labelled(args.dataset)
     model = make_model(make_estimator(args.estimator, args.seed), seed=args.seed)
     t0 = time.perf_counter()
-    metrics = train(model, data, n_folds=args.folds, cells_per_axis=args.cells_per_axis, seed=args.seed)
+    trained = train(model, data, n_folds=args.folds, cells_per_axis=args.cells_per_axis, seed=args.seed)
+    metrics = trained.metrics
     w = data.windows[0]
     card = model_card(model, asset=w.asset, fs_hz=w.fs_hz, window_s=w.duration_s, dataset=str(args.dataset),
-                      dataset_hash=data.source_hash, metrics=metrics, seed=args.seed)
+                      dataset_hash=data.source_hash, metrics=metrics, seed=args.seed,
+                      feature_ranges=trained.feature_ranges)
     path = args.out / f"{args.name}.skops"
     save_model(model, path)
     write_card(card, path.with_suffix(".card.json"))
@@ -61,6 +64,76 @@ def _train(args: argparse.Namespace) -> int:
     print(f"wrote {path} and {path.with_suffix('.card.json').name} ({metrics['windows']} windows, "
           f"{metrics['points']} points, {time.perf_counter() - t0:.0f} s): grouped {cv['folds']}-fold macro-F1 "
           f"{cv['macro_f1_mean']:.3f} ± {cv['macro_f1_std']:.3f}; model hash {card['model_hash'][:16]}")
+    return 0
+
+
+def _add_feature_ranges(sub) -> None:
+    p = sub.add_parser("feature-ranges", help="add the training set's feature ranges to a trained model's card",
+                       description="For a model trained before cards held them: each feature's 0.5 and 99.5 "
+                                   "percentiles over the windows it was trained on (the dataset the card names, at "
+                                   "the card's SNR levels, noise draws and seed, through the model's feature step), "
+                                   "written into MODEL's card. Refused unless the dataset's hash is the card's "
+                                   "dataset_hash, or (--refit, for a regenerated dataset: its description names "
+                                   "another code revision) the model fitted again on its windows is the card's "
+                                   "model (model_hash): the same training windows.")
+    p.add_argument("--model", type=Path, required=True, help="model file (.skops, its .card.json beside it)")
+    p.add_argument("--dataset", type=Path, required=True, help="the dataset the model was trained on")
+    p.add_argument("--refit", action="store_true",
+                   help="when the dataset's hash differs, fit the model again on it (not saved) and accept the "
+                        "dataset only if that fit's model_hash is the card's")
+    p.add_argument("--unverified", action="store_true",
+                   help="write the ranges even when neither check holds (a regenerated dataset whose windows are not "
+                        "provably the training set's): the card's feature_ranges then says so (verified: null)")
+    p.set_defaults(func=_feature_ranges)
+
+
+def _feature_ranges(args: argparse.Namespace) -> int:
+    import copy
+
+    from monitor.classifier import model_hash
+    from monitor.feature_ranges import CARD_KEY
+    from monitor.model_card import RANGES_VALIDITY, write_card
+    from monitor.serving import card_path
+    from monitor.training import fit_head, training_feature_ranges, training_features
+
+    served = served_model(args.model)
+    card = served.card
+    data = _labelled(args.dataset)
+    same_hash = data.source_hash == card.get("dataset_hash")
+    if not (same_hash or args.refit or args.unverified):
+        raise ParameterError(f"--dataset {args.dataset}: its hash {data.source_hash[:16]} is not the card's "
+                             f"dataset_hash {str(card.get('dataset_hash'))[:16]}: not the set the model was trained on "
+                             "(a regenerated dataset: --refit checks it by the model it fits)")
+    cv = card["metrics"]["cv"]
+    levels = [None if s == "clean" else float(s) for s in cv["snr_levels_db"]]
+    t0 = time.perf_counter()
+    refit = copy.deepcopy(served.model)  # a copy, not a clone: its estimators' parameters exactly as trained
+    full, features = training_features(refit, data, snr_levels=levels, noise_draws=int(cv["noise_draws"]),
+                                       seed=int(card["seed"]))
+    verified, note = "dataset_hash", "the dataset's hash is the card's dataset_hash"
+    if not same_hash:
+        fit_head(refit, features, full)
+        fitted = model_hash(refit)
+        if fitted == card["model_hash"]:
+            verified, note = "model_hash", (f"the dataset's hash {data.source_hash[:16]} differs from the card's "
+                                            f"{str(card.get('dataset_hash'))[:16]}; the model fitted again on it is "
+                                            "the card's (model_hash)")
+        else:
+            mismatch = (f"the dataset's hash {data.source_hash[:16]} is not the card's "
+                        f"{str(card.get('dataset_hash'))[:16]} and the model fitted on it has hash {fitted[:16]}, not "
+                        f"the card's {card['model_hash'][:16]}")
+            if not args.unverified:
+                raise ParameterError(f"--dataset {args.dataset}: {mismatch}: not the windows the model was trained on")
+            verified, note = None, (f"unverified: {mismatch}; the ranges are this dataset's, not provably the "
+                                    "training set's")
+    ranges = {**training_feature_ranges(served.model, features), "dataset": str(args.dataset),
+              "dataset_hash": data.source_hash, "verified": verified, "note": note}
+    validity = list(card.get("validity", []))
+    if RANGES_VALIDITY not in validity:
+        validity.append(RANGES_VALIDITY)
+    write_card({**card, "validity": validity, CARD_KEY: ranges}, card_path(args.model))
+    print(f"wrote the feature ranges of {ranges['windows']} usable training windows ({len(features)} in all; "
+          f"{time.perf_counter() - t0:.0f} s) into {card_path(args.model)}: {note}")
     return 0
 
 

@@ -297,6 +297,34 @@ def test_train_evaluate_classify_commands(labelled, tmp_path, capsys):
     assert card["classes"] == [*CLASSES, UNKNOWN] and card["sample_rate_hz"] == 10000.0
     assert len(card["metrics"]["cv"]["macro_f1_per_fold"]) == 2 and "never validated" in card["validity"][0]
     assert card["model_hash"] == model_hash(load_model(models / "default.skops"))
+    ranges = card["feature_ranges"]  # over the training windows (clean, 70 and 50 dB in three draws each)
+    assert list(ranges["ranges"]) == card["features"] and ranges["percentiles"] == [0.5, 99.5]
+    assert 0 < ranges["windows"] <= card["metrics"]["windows"]
+    assert all(lo <= hi for lo, hi in filter(None, ranges["ranges"].values()))
+    # an older card without them gets the same ranges from its dataset: by its hash, or (a regenerated dataset
+    # whose description differs) by the model fitted again on it being the card's; another dataset is refused
+    card_file = models / "default.card.json"
+    older = {k: v for k, v in card.items() if k != "feature_ranges"}
+    card_file.write_text(json.dumps(older))
+
+    def added(*flags: str) -> dict | None:
+        command = ["feature-ranges", "--model", str(models / "default.skops"), "--dataset", str(ds), *flags]
+        return json.loads(card_file.read_text())["feature_ranges"] if main(command) == 0 else None
+
+    def core(r: dict) -> dict:
+        return {k: r[k] for k in ("percentiles", "windows", "ranges")}
+
+    got = added()
+    assert core(got) == ranges and got["verified"] == "dataset_hash"
+    card_file.write_text(json.dumps({**older, "dataset_hash": "0" * 64}))
+    assert added() is None and "--refit" in capsys.readouterr().err
+    got = added("--refit")
+    assert core(got) == ranges and got["verified"] == "model_hash"
+    card_file.write_text(json.dumps({**older, "dataset_hash": "0" * 64, "model_hash": "1" * 64}))
+    assert added("--refit") is None and "not the windows the model was trained on" in capsys.readouterr().err
+    got = added("--refit", "--unverified")
+    assert core(got) == ranges and got["verified"] is None and got["note"].startswith("unverified: ")
+    card_file.write_text(json.dumps(card))
     assert main(["evaluate", "--dataset", str(ds), "--model", str(models / "default.skops"), "--bootstrap", "20"]) == 0
     report = json.loads((models / "evaluation" / "evaluation.json").read_text())
     assert set(report["snr"]) == {"clean", "70 dB", "50 dB", "30 dB"}
