@@ -235,8 +235,12 @@ def label_run(
 ) -> LabelledRun:
     """Simulate past the transient, record the section, estimate the exponent and label the regime.
 
-    The 0–1 test and the spectrum read the most loaded planet's δ_sp (a floating planet would say little);
-    the impact state is that planet's too.
+    The 0–1 test reads every planet's δ_sp and K is the largest of theirs (:func:`sim.regimes.witness_k`): where
+    planets float, the most loaded planet's section carries the chaos only as a small smear on a periodic orbit
+    (K ≈ 0.1 at the paper's baseline, exponent +0.28 per mesh cycle), while the floating planets rattle in their
+    clearance with K ≈ 0.97 (docs/sequence-labeller.md, "When the evidence disagrees"). The most loaded planet
+    is the first column tried (it is the witness unless another planet's K is larger) and its mesh gives the
+    impact state.
     """
     op = OperatingPoint() if op is None else op
     options = LabelOptions() if options is None else options
@@ -261,7 +265,8 @@ def label_run(
                                      "(the motor ran far below its steady-state speed); no label")
         pts = section_points(result)[: options.section_points]
         planet = int(np.nanargmax(result.load_share)) if np.any(np.isfinite(result.load_share)) else 0
-        regime = classify_sequence(pts, tol=options.tolerance_bc, observable=planet, seed=seed, estimate_lle=False)
+        planets = (planet, *(i for i in range(model.system.n_planets) if i != planet))
+        regime = classify_sequence(pts, tol=options.tolerance_bc, observable=planets, seed=seed, estimate_lle=False)
         if regime.block_verdict not in NOT_STATIONARY or extensions == options.max_extensions:
             break
         start, transient = result.states[-1], 0.0  # the record just made is the longer transient
@@ -277,7 +282,7 @@ def label_run(
                                    perturbation=options.perturbation, rtol=options.lyapunov_rtol,
                                    max_step_per_mesh=solver.max_step_per_mesh, seed=seed)
     if options.lyapunov_returns:
-        regime = classify_sequence(pts, tol=options.tolerance_bc, observable=planet, lle=lle, seed=seed)
+        regime = classify_sequence(pts, tol=options.tolerance_bc, observable=planets, lle=lle, seed=seed)
     # A clearance closed by heat (b = 0) has no gap to cross: any separation is then a back contact.
     state = impact_state(result.deflection_sp_m[:, planet], max(result.model.system.b_sp, ZERO_GAP_M))
     timings = {"simulate": t1 - t0, "lyapunov": time.perf_counter() - t1,

@@ -60,7 +60,9 @@ class PointTask:
 
 def compute_point(task: PointTask, y0: np.ndarray | None) -> tuple[dict, dict[str, np.ndarray]]:
     """Label one point (from ``y0``, the previous point's end state, on a continued branch): its record and its
-    arrays, the section values of its observed planet and its end state (what the branch carries on)."""
+    arrays, the section values of its observed planet, every planet's section point (:func:`section_points`,
+    so the labels can be read again under another rule without simulating) and its end state (what the branch
+    carries on)."""
     record = {"key": task.key, **task.coords, "operating_point": asdict(task.op)}
     t0 = time.perf_counter()
     try:
@@ -72,7 +74,8 @@ def compute_point(task: PointTask, y0: np.ndarray | None) -> tuple[dict, dict[st
     s = summary(r)
     record.update(**label_record(lr), current_lines_db=current_lines(r, s["mesh_frequency_hz"]),
                   wall_s=time.perf_counter() - t0)
-    return record, {"section": section_points(r)[:, lr.observed_planet], "end_state": r.states[-1]}
+    pts = section_points(r)
+    return record, {"section": pts[:, lr.observed_planet], "section_points": pts, "end_state": r.states[-1]}
 
 
 def label_record(lr: LabelledRun) -> dict:
@@ -84,7 +87,8 @@ def label_record(lr: LabelledRun) -> dict:
     return dict(
         regime=d["regime"], period=d["period"], lle=lle.get("value"), lle_converged=lle.get("converged"),
         k_01=d["k_01"], correlation_dimension=d["correlation_dimension"], impact_state=d["impact_state"],
-        block_verdict=d["block_verdict"], observed_planet=d["observed_planet"], reasons=d["reasons"],
+        block_verdict=d["block_verdict"], observed_planet=d["observed_planet"], k_01_planet=d["k_01_observable"] + 1,
+        reasons=d["reasons"],
         load_share=s["load_share"], stator_rms_a=s["stator_rms_a"], slip_mean=s["slip_mean"],
         torque_e_mean_nm=s["torque_e_mean_nm"], speed_motor_mean_rpm=s["speed_motor_mean_rpm"],
         mesh_frequency_hz=s["mesh_frequency_hz"], events=sorted({e["kind"] for e in r.events}),

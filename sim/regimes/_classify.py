@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -38,6 +38,25 @@ def _as_points(points: np.ndarray) -> np.ndarray:
     if np.any(bad):
         raise ValueError(f"points contain NaN or inf (first at index {int(np.argmax(bad))})")
     return p
+
+
+def witness_k(points: np.ndarray, columns: Sequence[int], *, tol: float,
+              seed: int = 0) -> tuple[int, float, str | None]:
+    """The 0-1 test on each of ``columns``: (the column with the largest K, that K, its flag).
+
+    Why the largest: a regular orbit gives K ~ 0 on every observable, so one column with K ~ 1 is evidence of
+    chaos, while one column with K ~ 0 is not evidence of regularity -- the Gottwald-Melbourne test assumes a
+    generic observable, and a column can fail to be one.  The gear's case (issue 21, docs/sequence-labeller.md):
+    when two of four planets float, the two held in contact by half the load each show a smeared period-2 whose
+    smear is the chaos (K 0.06-0.16 over 2000 points), while the floating pair rattles in its clearance with
+    K 0.94-0.99 and the state's exponent is +0.25 ... +0.30 per mesh cycle (twins and tangent alike).  A column
+    whose whole range is within ``tol`` (a planet standing still within the clustering tolerance) has no K
+    ("constant_observable") and is the witness only when every column is such.  Ties go to the first column.
+    """
+    tests = [zero_one_test(points[:, c], tol=tol, seed=seed) for c in columns]
+    moving = [j for j, (_, flag) in enumerate(tests) if flag != "constant_observable"] or [0]
+    best = max(moving, key=lambda j: tests[j][0])
+    return int(columns[best]), *tests[best]
 
 
 def _decide(
@@ -102,7 +121,7 @@ def classify_sequence(
     points: np.ndarray,
     *,
     tol: float | None = None,
-    observable: int = 0,
+    observable: int | Sequence[int] = 0,
     lle: LyapunovEstimate | None = None,
     lle_flow: LyapunovEstimate | None = None,
     mean_return_time: float | None = None,
@@ -114,14 +133,17 @@ def classify_sequence(
 
     tol is the absolute clustering tolerance on ||P_{k+n} - P_k|| (gear: b_c = 10 um).  Without one, 1e-6 *
     max(1, median |P|), and if that finds no period, a tolerance adapted to the points' noise when they read as
-    a period-n orbit plus measurement noise (:func:`noise_tolerance`).  ``observable`` is the column fed to the
-    0-1 test, the spectrum and the exponent estimate.  Pass an exponent (per return, e.g. from a twin trajectory
-    via :func:`lyapunov_from_log_stretch`) as ``lle``; without one (and with ``estimate_lle``) it is estimated
-    from the observable (:func:`sequence_exponent`: Rosenstein's divergence, checked against IAAFT surrogates,
-    which "chaotic" then needs).  ``estimate_lle=False`` keeps the points-only rule (K, D2, spectrum).
+    a period-n orbit plus measurement noise (:func:`noise_tolerance`).  ``observable`` is the column -- or the
+    columns -- fed to the 0-1 test; with several, K is the largest of theirs (:func:`witness_k`) and that column
+    (``k_01_observable``) also feeds the spectrum and the exponent estimate.  Pass an exponent (per return, e.g.
+    from a twin trajectory via :func:`lyapunov_from_log_stretch`) as ``lle``; without one (and with
+    ``estimate_lle``) it is estimated from that column (:func:`sequence_exponent`: Rosenstein's divergence,
+    checked against IAAFT surrogates, which "chaotic" then needs).  ``estimate_lle=False`` keeps the points-only
+    rule (K, D2, spectrum).
     """
     p = _as_points(points)
-    if not 0 <= observable < p.shape[1]:
+    columns = (observable,) if isinstance(observable, (int, np.integer)) else tuple(observable)
+    if not columns or not all(isinstance(c, (int, np.integer)) and 0 <= c < p.shape[1] for c in columns):
         raise ValueError(f"observable index {observable} out of range for {p.shape[1]} components")
     if lle is not None and lle.unit == "time":
         raise ValueError("lle must be per iteration or per section return (the thresholds are); got per time")
@@ -129,18 +151,18 @@ def classify_sequence(
     tol = default_tol(p) if tol is None else float(tol)
     if not tol > 0:
         raise ValueError(f"tol must be > 0, got {tol}")
-    phi = p[:, observable]
     period, rec_err, verdict = detect_period(p, tol, thresholds.max_period)
     if period is None and tol_source == "default" and (noisy := noise_tolerance(p, thresholds.max_period)):
         tol, tol_source = noisy[0], "noise"
         period, rec_err, verdict = detect_period(p, tol, thresholds.max_period)
+    witness, k, k_flag = witness_k(p, columns, tol=tol, seed=seed)
+    phi = p[:, witness]
     lle_source = "given" if lle is not None else None
     from_points = lle is None and estimate_lle
     check = None
     if from_points and period is None and verdict not in ("drift", "settling"):
         lle, check = sequence_exponent(phi, seed=seed, max_drift=thresholds.lle_max_drift)
         lle_source = "points" if lle is not None else None
-    k, k_flag = zero_one_test(phi, tol=tol, seed=seed)
     line_fraction, incommensurate = spectral_evidence(phi, thresholds.max_period)
     if period is None:
         dim = correlation_dimension(p, tol=tol)
@@ -172,6 +194,7 @@ def classify_sequence(
         tol_source=tol_source,
         lle_source=lle_source,
         surrogate_check=check,
+        k_01_observable=witness,
     )
 
 

@@ -123,6 +123,8 @@ class RegimeResult:
     tol_source: str = "given"
     lle_source: str | None = None
     surrogate_check: SurrogateCheck | None = None
+    #: The column of the points whose 0-1 test gave ``k_01`` (the largest K of the observables passed).
+    k_01_observable: int = 0
 
     def __post_init__(self) -> None:
         if self.regime not in REGIMES:

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from sim.regimes import classify_sequence, lyapunov_from_log_stretch, noise_tolerance
+from sim.regimes import classify_sequence, lyapunov_from_log_stretch, noise_tolerance, witness_k
 from sim.regimes._divergence import iaaft
 
 N = 2000
@@ -165,3 +165,45 @@ def test_iaaft_keeps_the_values_and_the_spectrum() -> None:
     assert not np.array_equal(s, phi)
     a, b = np.abs(np.fft.rfft(phi))[1:], np.abs(np.fft.rfft(s))[1:]
     assert np.linalg.norm(a - b) / np.linalg.norm(a) < 0.1
+
+
+def smeared_period_two(smear: float, n: int = N) -> np.ndarray:
+    """Points (n, 2): a period-2 orbit smeared by ``smear`` times a chaotic logistic (r = 4) sequence, and that
+    sequence itself -- one state seen through a column that carries its chaos only as a small modulation (the
+    gear's loaded planet beside a floating one) and through a generic column."""
+    x = logistic(4.0, n)
+    return np.column_stack([np.where(np.arange(n) % 2 == 0, 1.0, -1.0) + smear * x, x])
+
+
+LN2 = lyapunov_from_log_stretch(np.full(N, np.log(2.0)), unit="iteration")
+
+
+def test_chaos_seen_only_as_a_smear_on_one_column_is_found_on_another() -> None:
+    pts = smeared_period_two(0.05)
+    alone = classify_sequence(pts, observable=0, lle=LN2)
+    assert alone.regime == "uncertain" and alone.k_01 < 0.2  # the 0-1 test's blind spot: K 0.02
+    both = classify_sequence(pts, observable=(0, 1), lle=LN2)
+    assert both.regime == "chaotic" and both.k_01 > 0.99 and both.k_01_observable == 1
+    assert classify_sequence(pts, observable=(1, 0), lle=LN2).to_dict() == both.to_dict()
+
+
+def test_a_regular_orbit_stays_regular_on_every_column() -> None:
+    k = np.arange(N)
+    torus = np.column_stack([np.cos(2 * np.pi * GOLDEN * k), np.sin(2 * np.pi * GOLDEN * k),
+                             np.cos(2 * np.pi * GOLDEN * k) ** 3])
+    flat = lyapunov_from_log_stretch(np.zeros(N), unit="iteration")
+    res = classify_sequence(torus, observable=(0, 1, 2), lle=flat)
+    assert res.regime == "quasi_periodic" and res.k_01 < 0.2
+
+
+def test_a_column_standing_still_is_not_the_witness() -> None:
+    pts = np.column_stack([np.full(N, 0.5), smeared_period_two(0.05)[:, 0]])
+    column, k, flag = witness_k(pts, (0, 1), tol=1e-6)
+    assert column == 1 and flag is None and k < 0.2
+    assert witness_k(np.zeros((N, 2)), (1, 0), tol=1e-6) == (1, 0.0, "constant_observable")
+
+
+@pytest.mark.parametrize("observable", [(), (0, 2), (-1,), 2])
+def test_observables_out_of_range(observable) -> None:
+    with pytest.raises(ValueError, match="observable"):
+        classify_sequence(np.zeros((200, 2)), observable=observable)
