@@ -11,7 +11,13 @@ The simulation does not depend on the rule (a record is continued or not on its 
 column; a branch carries its end state), so this is the rerun of the sweeps under each rule. Prints, per sweep, the
 `uncertain` points by kind and the labels that change.
 
+With ``--dataset`` OUT is an `epg dataset` folder, whose points keep no section points: the points whose label the
+rule can change (uncertain, quasi-periodic, and chaotic without a converged exponent: :func:`can_change`) are
+labelled again by `label_run` (the same preset, operating point, options and seed, so the same run), the others
+keep their stored label.
+
     python bench/witness_count.py OUT [--json rows.jsonl]
+    python bench/witness_count.py --dataset DATASET [--workers 2] [--json rows.jsonl]
 """
 
 from __future__ import annotations
@@ -20,11 +26,13 @@ import argparse
 import json
 import math
 from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from sim.labels import LabelOptions
+from sim.labels import LabelOptions, label_run, section_points
+from sim.params import OperatingPoint
 from sim.regimes import LyapunovEstimate, RegimeResult, classify_sequence
 from sim.sweep import load_records
 
@@ -37,17 +45,23 @@ KINDS = ("lle>0.05, K<0.8", "0.01<lle<=0.05, K<0.8", "lle<=0.01, not a torus", "
          "exponent not converged")
 
 
-def kind(res: RegimeResult) -> str:
+def kind(block_verdict: str, lle: float | None, converged: bool | None) -> str:
     """Why a point is `uncertain`, in the table's words."""
-    if res.block_verdict in ("drift", "settling"):
+    if block_verdict in ("drift", "settling"):
         return "not stationary"
-    if res.lle is None or not res.lle.converged:
+    if lle is None or not converged:
         return "exponent not converged"
-    if res.lle.value > LLE_CLEAR:
+    if lle > LLE_CLEAR:
         return "lle>0.05, K<0.8"
-    if res.lle.value > 0.01:
+    if lle > 0.01:
         return "0.01<lle<=0.05, K<0.8"
     return "lle<=0.01, not a torus"
+
+
+def kind_of(res: RegimeResult) -> str | None:
+    if res.regime != "uncertain":
+        return None
+    return kind(res.block_verdict, res.lle.value if res.lle else None, res.lle.converged if res.lle else None)
 
 
 def label(rec: dict, pts: np.ndarray, columns: tuple[int, ...], options: LabelOptions) -> RegimeResult:
@@ -69,7 +83,7 @@ def relabel(sweep_dir: Path) -> list[dict]:
     options = LabelOptions(**json.loads((sweep_dir / "sweep.json").read_text())["options"])
     rows = []
     for rec in load_records(sweep_dir):
-        row = {"key": rec["key"], "stored": rec["regime"]}
+        row = {"key": rec["key"], "stored": tag_record(rec)}
         npz = sweep_dir / "points" / f"{rec['key']}.npz"
         if rec["regime"] == "failed" or not npz.exists():
             rows.append({**row, "before": "failed", "after": "failed"})
@@ -82,12 +96,55 @@ def relabel(sweep_dir: Path) -> list[dict]:
         after = label(rec, pts, (planet, *(i for i in range(n) if i != planet)), options)
         row.update(before=tag(before), after=tag(after), lle=rec["lle"], lle_converged=rec["lle_converged"],
                    k_before=before.k_01, k_after=after.k_01, k_planet=after.k_01_observable + 1,
-                   load_share=rec["load_share"], kind_before=kind(before) if before.regime == "uncertain" else None,
-                   kind_after=kind(after) if after.regime == "uncertain" else None,
+                   load_share=rec["load_share"], kind_before=kind_of(before), kind_after=kind_of(after),
                    value=next(v for k, v in rec.items() if k not in ("key", "direction", "index") and
                               isinstance(v, (int, float)) and not isinstance(v, bool)),
                    direction=rec["direction"])
         rows.append(row)
+    return rows
+
+
+def _relabel_point(rec: dict, options: LabelOptions) -> dict:
+    """A dataset point labelled again (the same run: preset, operating point, seed), under both rules."""
+    lr = label_run("paper", OperatingPoint(**rec["operating_point"]), options=options, seed=rec["sim_seed"])
+    pts = section_points(lr.result)[: options.section_points]
+    planet = lr.observed_planet
+    before = classify_sequence(pts, tol=options.tolerance_bc, observable=planet, lle=lr.regime.lle,
+                               estimate_lle=lr.regime.lle is not None)
+    after = lr.regime
+    return {"key": rec["point_id"], "stored": tag_record(rec), "before": tag(before), "after": tag(after),
+            "lle": rec["lle"], "k_stored": rec["k_01"], "k_before": before.k_01, "k_after": after.k_01,
+            "k_planet": after.k_01_observable + 1, "load_share": rec["load_share"], "kind_before": kind_of(before),
+            "kind_after": kind_of(after), "value": rec["point_index"], "direction": "point"}
+
+
+def tag_record(rec: dict) -> str:
+    return f"periodic {rec['period']}" if rec["regime"] == "periodic" else rec["regime"]
+
+
+def can_change(rec: dict) -> bool:
+    """Whether the largest K over the planets can change a stored label: periodic and not-stationary labels come
+    before K, and a chaotic label with a converged exponent only needs K above 0.8, which the largest K keeps."""
+    if rec["regime"] in ("uncertain", "quasi_periodic"):
+        return True
+    return rec["regime"] == "chaotic" and not rec.get("lle_converged")
+
+
+def relabel_dataset(out: Path, workers: int) -> list[dict]:
+    """Every point of a dataset: the stored label for the ones no rule change can move, the others run again."""
+    options = LabelOptions(**json.loads((out / "dataset.json").read_text())["config"]["label_options"])
+    records = [json.loads(p.read_text()) for p in sorted((out / "points").glob("*.json"))]
+    rows = []
+    for rec in records:
+        if not can_change(rec):
+            stored = tag_record(rec)
+            rows.append({"key": rec["point_id"], "stored": stored, "before": stored, "after": stored,
+                         "kind_before": None if rec["regime"] != "uncertain" else
+                         kind(rec["block_verdict"], rec["lle"], rec["lle_converged"])})
+    todo = [r for r in records if can_change(r)]
+    print(f"{len(records)} points, {len(todo)} of them labelled again ({workers} workers)", flush=True)
+    with ProcessPoolExecutor(workers) as pool:
+        rows += list(pool.map(_relabel_point, todo, [options] * len(todo)))
     return rows
 
 
@@ -116,20 +173,31 @@ def table(sweeps: dict[str, list[dict]]) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("out", type=Path, help="the --out folder of an `epg compare-paper` run")
+    ap.add_argument("out", type=Path, help="the --out folder of an `epg compare-paper` run (or, with --dataset, "
+                    "of an `epg dataset` run)")
+    ap.add_argument("--dataset", action="store_true", help="OUT is a dataset: run again the points whose label the "
+                    "rule can change")
+    ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", type=Path, help="write every point's row here (JSON lines)")
     args = ap.parse_args()
-    sweeps = {d.name: relabel(d) for d in sorted((args.out / "sweeps").iterdir()) if (d / "sweep.json").exists()}
-    stored_vs_before = [(n, r["key"], r["stored"], r["before"]) for n, rows in sweeps.items() for r in rows
-                        if r["stored"].split()[0] != r["before"].split()[0]]
+    if args.dataset:
+        sweeps = {"dataset": relabel_dataset(args.out, args.workers)}
+    else:
+        sweeps = {d.name: relabel(d) for d in sorted((args.out / "sweeps").iterdir()) if (d / "sweep.json").exists()}
     table(sweeps)
-    print(f"\nstored labels the 'before' relabelling does not reproduce: {len(stored_vs_before)}"
-          + "".join(f"\n  {n} {k}: stored {s}, before {b}" for n, k, s, b in stored_vs_before))
+    for rule in ("before", "after"):  # the run's own labels are one rule's: which one it ran under
+        differ = [(n, r["key"], r["stored"], r[rule]) for n, rows in sweeps.items() for r in rows
+                  if r["stored"] != r[rule]]
+        print(f"\nstored labels that differ from the '{rule}' relabelling: {len(differ)}"
+              + "".join(f"\n  {n} {k}: stored {s}, {rule} {b}" for n, k, s, b in differ[:12])
+              + ("\n  ..." if len(differ) > 12 else ""))
     print("\nchanged points:")
     for name, rows in sweeps.items():
         for r in rows:
             if r["before"] != r["after"]:
-                print(f"  {name} {r['direction']} {r['value']:g}: {r['before']} → {r['after']}  lle {r['lle']:+.3f}"
+                lle = "none" if r["lle"] is None else f"{r['lle']:+.3f}"
+                print(f"  {name} {r['direction']} {r['value']:g}: {r['before']} ({r['kind_before']}) → {r['after']}"
+                      f"  lle {lle}"
                       f" K {r['k_before']:.3f} → {r['k_after']:.3f} (planet {r['k_planet']}), load share "
                       + ", ".join(f"{s:.3f}" for s in r["load_share"]))
     if args.json:
