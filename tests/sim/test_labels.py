@@ -5,8 +5,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from sim.labels import LabelOptions, label_run, section_map_lyapunov, stationarity
+from sim.labels import LabelOptions, label_run, section_map_lyapunov, section_points, stationarity
 from sim.params import OperatingPoint, ParameterError
+from sim.regimes import zero_one_test
 from sim.simulate import simulate
 
 SHORT = LabelOptions(section_points=1000, lyapunov_returns=1000)
@@ -25,6 +26,20 @@ def test_chaotic_point_reads_chaotic_with_a_positive_exponent():
     assert lr.regime.regime == "chaotic"
     assert lr.regime.lle.value > 0.1 and lr.regime.k_01 > 0.8
     assert lr.regime.impact_state == "double_sided"
+
+
+@pytest.mark.slow
+def test_the_papers_baseline_reads_chaotic_from_its_floating_planets():
+    """Issue 21: two of four planets float at 10 A, 380 V, 50 °C, 10 µm; the loaded pair's sections show the
+    chaos only as a smear on a period-2 (K ≈ 0.07), the floating pair's rattle gives K ≈ 0.97 (measured,
+    docs/sequence-labeller.md); the exponent (+0.27 per mesh cycle, converged) is the state's."""
+    lr = label_run("paper", OperatingPoint(), options=LabelOptions(section_points=2000, lyapunov_returns=1000))
+    share = lr.result.load_share
+    witness = lr.regime.k_01_observable
+    assert lr.regime.regime == "chaotic" and lr.regime.lle.converged and lr.regime.lle.value > 0.1
+    assert lr.regime.k_01 > 0.9 and share[witness] < 0.05 < share[lr.observed_planet]
+    loaded = section_points(lr.result)[:2000, lr.observed_planet]
+    assert zero_one_test(loaded, tol=1e-3)[0] < 0.2  # the most loaded planet alone would not have said so
 
 
 def test_exponent_is_independent_of_the_perturbation_in_the_linear_range():
