@@ -78,30 +78,33 @@ def tag(res: RegimeResult) -> str:
     return f"periodic {res.period}" if res.regime == "periodic" else res.regime
 
 
-def relabel(sweep_dir: Path) -> list[dict]:
+def relabel(sweep_dir: Path, workers: int) -> list[dict]:
     """Every point of one sweep, labelled before and after."""
     options = LabelOptions(**json.loads((sweep_dir / "sweep.json").read_text())["options"])
-    rows = []
-    for rec in load_records(sweep_dir):
-        row = {"key": rec["key"], "stored": tag_record(rec)}
-        npz = sweep_dir / "points" / f"{rec['key']}.npz"
-        if rec["regime"] == "failed" or not npz.exists():
-            rows.append({**row, "before": "failed", "after": "failed"})
-            continue
-        with np.load(npz) as z:
-            pts = z["section_points"]
-        n = pts.shape[1] // 2
-        planet = rec["observed_planet"] - 1
-        before = label(rec, pts, (planet,), options)
-        after = label(rec, pts, (planet, *(i for i in range(n) if i != planet)), options)
-        row.update(before=tag(before), after=tag(after), lle=rec["lle"], lle_converged=rec["lle_converged"],
-                   k_before=before.k_01, k_after=after.k_01, k_planet=after.k_01_observable + 1,
-                   load_share=rec["load_share"], kind_before=kind_of(before), kind_after=kind_of(after),
-                   value=next(v for k, v in rec.items() if k not in ("key", "direction", "index") and
-                              isinstance(v, (int, float)) and not isinstance(v, bool)),
-                   direction=rec["direction"])
-        rows.append(row)
-    return rows
+    records = load_records(sweep_dir)
+    with ProcessPoolExecutor(workers) as pool:
+        return list(pool.map(_relabel_stored, records, [sweep_dir] * len(records), [options] * len(records)))
+
+
+def _relabel_stored(rec: dict, sweep_dir: Path, options: LabelOptions) -> dict:
+    """One sweep point labelled again from its stored section points, under both rules."""
+    row = {"key": rec["key"], "stored": tag_record(rec)}
+    npz = sweep_dir / "points" / f"{rec['key']}.npz"
+    if rec["regime"] == "failed" or not npz.exists():
+        return {**row, "before": "failed", "after": "failed"}
+    with np.load(npz) as z:
+        pts = z["section_points"]
+    n = pts.shape[1] // 2
+    planet = rec["observed_planet"] - 1
+    before = label(rec, pts, (planet,), options)
+    after = label(rec, pts, (planet, *(i for i in range(n) if i != planet)), options)
+    row.update(before=tag(before), after=tag(after), lle=rec["lle"], lle_converged=rec["lle_converged"],
+               k_before=before.k_01, k_after=after.k_01, k_planet=after.k_01_observable + 1,
+               load_share=rec["load_share"], kind_before=kind_of(before), kind_after=kind_of(after),
+               value=next(v for k, v in rec.items() if k not in ("key", "direction", "index") and
+                          isinstance(v, (int, float)) and not isinstance(v, bool)),
+               direction=rec["direction"])
+    return row
 
 
 def _relabel_point(rec: dict, options: LabelOptions) -> dict:
@@ -183,7 +186,8 @@ def main() -> None:
     if args.dataset:
         sweeps = {"dataset": relabel_dataset(args.out, args.workers)}
     else:
-        sweeps = {d.name: relabel(d) for d in sorted((args.out / "sweeps").iterdir()) if (d / "sweep.json").exists()}
+        sweeps = {d.name: relabel(d, args.workers) for d in sorted((args.out / "sweeps").iterdir())
+                  if (d / "sweep.json").exists()}
     table(sweeps)
     for rule in ("before", "after"):  # the run's own labels are one rule's: which one it ran under
         differ = [(n, r["key"], r["stored"], r[rule]) for n, rows in sweeps.items() for r in rows
