@@ -17,6 +17,7 @@ labelled again by `label_run` (the same preset, operating point, options and see
 keep their stored label.
 
     python bench/witness_count.py OUT [--json rows.jsonl]
+    python bench/witness_count.py OUT --rows rows.jsonl     # the tables again from a run's rows
     python bench/witness_count.py --dataset DATASET [--workers 2] [--json rows.jsonl]
 """
 
@@ -32,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.labels import LabelOptions, label_run, section_points
+from sim.paper import judge_all, score
 from sim.params import OperatingPoint
 from sim.regimes import LyapunovEstimate, RegimeResult, classify_sequence
 from sim.sweep import load_records
@@ -174,6 +176,22 @@ def table(sweeps: dict[str, list[dict]]) -> None:
           + f" | {total['after']} | {', '.join(f'{k} {v}' for k, v in sorted(changed.items())) or '—'} |")
 
 
+def paper_verdicts(out: Path, sweeps: dict[str, list[dict]]) -> None:
+    """`epg compare-paper`'s claim verdicts on the same points under each rule (sim.paper's judge)."""
+    for rule in ("before", "after"):
+        records = {}
+        for name, rows in sweeps.items():
+            by_key = {r["key"]: r for r in rows}
+            records[name] = []
+            for rec in load_records(out / "sweeps" / name):
+                regime, *period = by_key[rec["key"]][rule].split()
+                records[name].append({**rec, "regime": regime, "period": int(period[0]) if period else None})
+        verdicts = judge_all(records)
+        print(f"\ncompare-paper verdicts, {rule}: {score([v for _, v in verdicts])}")
+        for claim, v in verdicts:
+            print(f"  {claim.knob}: {claim.text}: {v.verdict}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("out", type=Path, help="the --out folder of an `epg compare-paper` run (or, with --dataset, "
@@ -182,13 +200,21 @@ def main() -> None:
                     "rule can change")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", type=Path, help="write every point's row here (JSON lines)")
+    ap.add_argument("--rows", type=Path, help="read the rows a run wrote with --json instead of labelling again")
     args = ap.parse_args()
-    if args.dataset:
+    if args.rows:
+        sweeps = {}
+        for line in args.rows.read_text().splitlines():
+            row = json.loads(line)
+            sweeps.setdefault(row.pop("sweep"), []).append(row)
+    elif args.dataset:
         sweeps = {"dataset": relabel_dataset(args.out, args.workers)}
     else:
         sweeps = {d.name: relabel(d, args.workers) for d in sorted((args.out / "sweeps").iterdir())
                   if (d / "sweep.json").exists()}
     table(sweeps)
+    if not args.dataset:
+        paper_verdicts(args.out, sweeps)
     for rule in ("before", "after"):  # the run's own labels are one rule's: which one it ran under
         differ = [(n, r["key"], r["stored"], r[rule]) for n, rows in sweeps.items() for r in rows
                   if r["stored"] != r[rule]]
