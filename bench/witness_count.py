@@ -5,7 +5,8 @@ Reads the sweeps a `epg compare-paper --out OUT` run left under ``OUT/sweeps`` (
 again from its stored points and exponent, with nothing simulated:
 
 - **before**: the 0–1 test on the most loaded planet's δ_sp alone (the labeller until issue 21);
-- **after**: the 0–1 test on every planet's δ_sp, K the largest (:func:`sim.regimes.witness_k`).
+- **after**: the 0–1 test on every planet's δ_sp and rate (:func:`sim.labels.k_columns`), K the largest
+  (:func:`sim.regimes.witness_k`).
 
 The simulation does not depend on the rule (a record is continued or not on its block verdict, which reads every
 column; a branch carries its end state), so this is the rerun of the sweeps under each rule. Prints, per sweep, the
@@ -32,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.labels import LabelOptions, label_run, section_points
+from sim.labels import LabelOptions, column_name, k_columns, label_run, section_points
 from sim.paper import judge_all, score
 from sim.params import OperatingPoint
 from sim.regimes import LyapunovEstimate, RegimeResult, classify_sequence
@@ -99,9 +100,9 @@ def _relabel_stored(rec: dict, sweep_dir: Path, options: LabelOptions) -> dict:
     n = pts.shape[1] // 2
     planet = rec["observed_planet"] - 1
     before = label(rec, pts, (planet,), options)
-    after = label(rec, pts, (planet, *(i for i in range(n) if i != planet)), options)
+    after = label(rec, pts, k_columns(planet, n), options)
     row.update(before=tag(before), after=tag(after), lle=rec["lle"], lle_converged=rec["lle_converged"],
-               k_before=before.k_01, k_after=after.k_01, k_planet=after.k_01_observable + 1,
+               k_before=before.k_01, k_after=after.k_01, k_column=column_name(after.k_01_observable, n),
                load_share=rec["load_share"], kind_before=kind_of(before), kind_after=kind_of(after),
                value=next(v for k, v in rec.items() if k not in ("key", "direction", "index") and
                           isinstance(v, (int, float)) and not isinstance(v, bool)),
@@ -119,7 +120,8 @@ def _relabel_point(rec: dict, options: LabelOptions) -> dict:
     after = lr.regime
     return {"key": rec["point_id"], "stored": tag_record(rec), "before": tag(before), "after": tag(after),
             "lle": rec["lle"], "k_stored": rec["k_01"], "k_before": before.k_01, "k_after": after.k_01,
-            "k_planet": after.k_01_observable + 1, "load_share": rec["load_share"], "kind_before": kind_of(before),
+            "k_column": column_name(after.k_01_observable, lr.result.model.system.n_planets),
+            "load_share": rec["load_share"], "kind_before": kind_of(before),
             "kind_after": kind_of(after), "value": rec["point_index"], "direction": "point"}
 
 
@@ -228,7 +230,7 @@ def main() -> None:
                 lle = "none" if r["lle"] is None else f"{r['lle']:+.3f}"
                 print(f"  {name} {r['direction']} {r['value']:g}: {r['before']} ({r['kind_before']}) → {r['after']}"
                       f"  lle {lle}"
-                      f" K {r['k_before']:.3f} → {r['k_after']:.3f} (planet {r['k_planet']}), load share "
+                      f" K {r['k_before']:.3f} → {r['k_after']:.3f} ({r['k_column']}), load share "
                       + ", ".join(f"{s:.3f}" for s in r["load_share"]))
     if args.json:
         args.json.write_text("".join(json.dumps({"sweep": n, **r}) + "\n" for n, rows in sweeps.items() for r in rows))

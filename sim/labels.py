@@ -177,6 +177,24 @@ def section_points(result: SimulationResult) -> np.ndarray:
     return np.hstack([result.section_deflection_sp_m / b_c, result.section_deflection_rate_sp_m_s / (b_c * w_mesh)])
 
 
+def k_columns(planet: int, n_planets: int) -> tuple[int, ...]:
+    """The columns of :func:`section_points` the 0–1 test reads: every planet's δ_sp, the most loaded ``planet``'s
+    first (it gives K when no other column's K is larger), then every planet's rate.
+
+    Why every column: where planets float, the most loaded planet's section carries the chaos only as a small smear
+    on a period-2 (K ≈ 0.1 at the paper's baseline, exponent +0.28 per mesh cycle) while the floating planets rattle
+    in their clearance with K ≈ 0.97; with no load at all and 40 µm of wear every planet wanders over ~9 b_c of
+    clearance and the deflections read K 0.12–0.75 where every rate reads 0.998 (exponent +0.36). A regular orbit
+    reads K ≈ 0 on every column, so the largest K cannot make it chaotic (docs/sequence-labeller.md, "The second
+    look and the fix")."""
+    return (planet, *(i for i in range(n_planets) if i != planet), *range(n_planets, 2 * n_planets))
+
+
+def column_name(column: int, n_planets: int) -> str:
+    """A :func:`section_points` column's name: ``delta_sp3`` is planet 3's δ_sp, ``rate_sp3`` its rate."""
+    return f"{'delta' if column < n_planets else 'rate'}_sp{column % n_planets + 1}"
+
+
 @dataclass(frozen=True)
 class Stationarity:
     """The labeller's first-versus-last-block check on a record's section points, at its clustering tolerance.
@@ -235,12 +253,8 @@ def label_run(
 ) -> LabelledRun:
     """Simulate past the transient, record the section, estimate the exponent and label the regime.
 
-    The 0–1 test reads every planet's δ_sp and K is the largest of theirs (:func:`sim.regimes.witness_k`): where
-    planets float, the most loaded planet's section carries the chaos only as a small smear on a periodic orbit
-    (K ≈ 0.1 at the paper's baseline, exponent +0.28 per mesh cycle), while the floating planets rattle in their
-    clearance with K ≈ 0.97 (docs/sequence-labeller.md, "When the evidence disagrees"). The most loaded planet
-    is the first column tried (it is the witness unless another planet's K is larger) and its mesh gives the
-    impact state.
+    The 0–1 test reads every column of the section points (:func:`k_columns`) and K is the largest
+    (:func:`sim.regimes.witness_k`); the most loaded planet's mesh gives the impact state.
     """
     op = OperatingPoint() if op is None else op
     options = LabelOptions() if options is None else options
@@ -265,8 +279,8 @@ def label_run(
                                      "(the motor ran far below its steady-state speed); no label")
         pts = section_points(result)[: options.section_points]
         planet = int(np.nanargmax(result.load_share)) if np.any(np.isfinite(result.load_share)) else 0
-        planets = (planet, *(i for i in range(model.system.n_planets) if i != planet))
-        regime = classify_sequence(pts, tol=options.tolerance_bc, observable=planets, seed=seed, estimate_lle=False)
+        columns = k_columns(planet, model.system.n_planets)
+        regime = classify_sequence(pts, tol=options.tolerance_bc, observable=columns, seed=seed, estimate_lle=False)
         if regime.block_verdict not in NOT_STATIONARY or extensions == options.max_extensions:
             break
         start, transient = result.states[-1], 0.0  # the record just made is the longer transient
@@ -282,7 +296,7 @@ def label_run(
                                    perturbation=options.perturbation, rtol=options.lyapunov_rtol,
                                    max_step_per_mesh=solver.max_step_per_mesh, seed=seed)
     if options.lyapunov_returns:
-        regime = classify_sequence(pts, tol=options.tolerance_bc, observable=planets, lle=lle, seed=seed)
+        regime = classify_sequence(pts, tol=options.tolerance_bc, observable=columns, lle=lle, seed=seed)
     # A clearance closed by heat (b = 0) has no gap to cross: any separation is then a back contact.
     state = impact_state(result.deflection_sp_m[:, planet], max(result.model.system.b_sp, ZERO_GAP_M))
     timings = {"simulate": t1 - t0, "lyapunov": time.perf_counter() - t1,

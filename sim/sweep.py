@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from sim import jobs
-from sim.labels import LabelledRun, LabelOptions, label_run, section_points
+from sim.labels import LabelledRun, LabelOptions, column_name, label_run, section_points
 from sim.params import KNOBS, OperatingPoint, ParameterError
 from sim.presets import resolve
 from sim.simulate import summary
@@ -87,8 +87,8 @@ def label_record(lr: LabelledRun) -> dict:
     return dict(
         regime=d["regime"], period=d["period"], lle=lle.get("value"), lle_converged=lle.get("converged"),
         k_01=d["k_01"], correlation_dimension=d["correlation_dimension"], impact_state=d["impact_state"],
-        block_verdict=d["block_verdict"], observed_planet=d["observed_planet"], k_01_planet=d["k_01_observable"] + 1,
-        reasons=d["reasons"],
+        block_verdict=d["block_verdict"], observed_planet=d["observed_planet"],
+        k_01_observable=column_name(d["k_01_observable"], r.model.system.n_planets), reasons=d["reasons"],
         load_share=s["load_share"], stator_rms_a=s["stator_rms_a"], slip_mean=s["slip_mean"],
         torque_e_mean_nm=s["torque_e_mean_nm"], speed_motor_mean_rpm=s["speed_motor_mean_rpm"],
         mesh_frequency_hz=s["mesh_frequency_hz"], events=sorted({e["kind"] for e in r.events}),

@@ -49,7 +49,8 @@ def witness_k(points: np.ndarray, columns: Sequence[int], *, tol: float,
     generic observable, and a column can fail to be one.  The gear's case (issue 21, docs/sequence-labeller.md):
     when two of four planets float, the two held in contact by half the load each show a smeared period-2 whose
     smear is the chaos (K 0.06-0.16 over 2000 points), while the floating pair rattles in its clearance with
-    K 0.94-0.99 and the state's exponent is +0.25 ... +0.30 per mesh cycle (twins and tangent alike).  A column
+    K 0.94-0.99 and the state's exponent is +0.25 ... +0.30 per mesh cycle (twins and tangent alike); with no load
+    and 40 um of wear the deflections wander over ~9 b_c and read K 0.12-0.75, every rate 0.998.  A column
     whose whole range is within ``tol`` (a planet standing still within the clustering tolerance) has no K
     ("constant_observable") and is the witness only when every column is such.  Ties go to the first column.
     """

@@ -5,7 +5,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from sim.labels import LabelOptions, label_run, section_map_lyapunov, section_points, stationarity
+from sim.labels import (
+    LabelOptions,
+    column_name,
+    k_columns,
+    label_run,
+    section_map_lyapunov,
+    section_points,
+    stationarity,
+)
 from sim.params import OperatingPoint, ParameterError
 from sim.regimes import zero_one_test
 from sim.simulate import simulate
@@ -35,7 +43,7 @@ def test_the_papers_baseline_reads_chaotic_from_its_floating_planets():
     docs/sequence-labeller.md); the exponent (+0.27 per mesh cycle, converged) is the state's."""
     lr = label_run("paper", OperatingPoint(), options=LabelOptions(section_points=2000, lyapunov_returns=1000))
     share = lr.result.load_share
-    witness = lr.regime.k_01_observable
+    witness = lr.regime.k_01_observable % 4  # the planet whose deflection or rate gave K
     assert lr.regime.regime == "chaotic" and lr.regime.lle.converged and lr.regime.lle.value > 0.1
     assert lr.regime.k_01 > 0.9 and share[witness] < 0.05 < share[lr.observed_planet]
     loaded = section_points(lr.result)[:2000, lr.observed_planet]
@@ -49,6 +57,11 @@ def test_exponent_is_independent_of_the_perturbation_in_the_linear_range():
     a, b = (section_map_lyapunov(lr.result.model, y, 300, perturbation=d0).value for d0 in (1e-4, 1e-3))
     assert a == pytest.approx(b, rel=0.05)
     assert np.isfinite(a)
+
+
+def test_k_columns_are_every_section_column_the_most_loaded_planets_first():
+    assert k_columns(2, 4) == (2, 0, 1, 3, 4, 5, 6, 7)
+    assert [column_name(c, 4) for c in (2, 4, 7)] == ["delta_sp3", "rate_sp1", "rate_sp4"]
 
 
 def test_bad_label_options():

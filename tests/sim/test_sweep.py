@@ -8,7 +8,7 @@ import pytest
 
 from epg.cli import main
 from sim import sweep
-from sim.labels import LabelOptions, label_run, section_points
+from sim.labels import LabelOptions, column_name, label_run, section_points
 from sim.params import ParameterError
 
 TINY = asdict(LabelOptions(section_points=100, lyapunov_returns=0, transient_mesh_periods=50, transient_s=0.1,
@@ -38,7 +38,7 @@ def test_branches_run_in_order_and_resume(tmp_path):
         assert np.array_equal(z["section_points"], section_points(continued.result))
         assert np.array_equal(z["section"], z["section_points"][:, continued.observed_planet])
     assert records["forward-0001"]["k_01"] == continued.regime.k_01
-    assert records["forward-0001"]["k_01_planet"] == continued.regime.k_01_observable + 1
+    assert records["forward-0001"]["k_01_observable"] == column_name(continued.regime.k_01_observable, 4)
     assert records["forward-0001"]["k_01"] != records["backward-0000"]["k_01"]  # 30 A from the steady state
     kept = (points / "forward-0000.json").stat().st_mtime_ns
     (points / "forward-0001.json").unlink()  # as if interrupted before the last point
