@@ -13,10 +13,11 @@ from monitor.wire import BINARY_TYPE, HEADERS, JSON_TYPE, WireError, decode_bina
 from service.deps import ModelDep, SettingsDep, StoreDep, serving
 from service.errors import ClientError, json_response
 from service.history import answers, recorded, stored_asset
+from service.routing import RequestRoute
 from service.schemas import BatchAnswer, BatchRequest, Classification, NativeError, WindowRequest
 from service.windows import asset_spec, model_window, parse_json, read_body, request_window, resolve_asset
 
-router = APIRouter(prefix="/v1", tags=["classify"])
+router = APIRouter(prefix="/v1", tags=["classify"], route_class=RequestRoute)
 
 _ERRORS = {413: {"model": NativeError, "description": "body over the limit"},
            415: {"model": NativeError, "description": "neither application/json nor application/octet-stream"},
