@@ -12,9 +12,10 @@ the answers carry (request arrival to answer: what the service adds, without the
 two processes); then ``wrk`` (Debian's package: a C load generator on epoll, a few percent of a core where Python
 client threads took a core of their own from the two the workers share) with one connection (its p50/p99) and
 with ``--concurrency`` connections (requests/s), its own CPU time and the server's, read from the kernel, beside
-each figure; the RSS of each server process after the runs. In the same run, in process: ``classify_window`` on
-the same window (the reference) and the JSON body's decode steps (what dominates its extra time). The issue's
-targets are printed as ratios of figures measured in this run.
+each figure, and per request; the RSS of each server process after the runs. In the same run, in process:
+``classify_window`` on the same window (the reference), the same in two processes at once (what two cores give
+two workers before any HTTP: the ceiling of the 2-worker target on this machine) and the JSON body's decode steps
+(what dominates its extra time). The issue's targets are printed as ratios of figures measured in this run.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from __future__ import annotations
 import argparse
 import http.client
 import json
+import multiprocessing
 import os
 import shutil
 import socket
@@ -230,6 +232,38 @@ def reference_ms(served, window: Window, n: int) -> tuple[float, float]:
     return percentiles_ms(timed(lambda: classify_window(served.model, window), n))
 
 
+def _classify_loop(window: Window, seconds: float, ready, start, rates) -> None:
+    """One process of :func:`parallel_rate`."""
+    served = load_served(DEFAULT_MODEL)
+    for _ in range(20):
+        classify_window(served.model, window)
+    ready.put(None)
+    start.wait()
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        classify_window(served.model, window)
+        n += 1
+    rates.put(n / (time.perf_counter() - t0))
+
+
+def parallel_rate(window: Window, processes: int, seconds: float) -> float:
+    """``classify_window`` calls/s of ``processes`` processes running it at once for ``seconds``, no HTTP: what
+    that many workers could answer at most here (on a VM's two vCPUs, beside the other work, not necessarily
+    ``processes`` times one process's rate)."""
+    ctx = multiprocessing.get_context("spawn")
+    ready, start, rates = ctx.Queue(), ctx.Event(), ctx.Queue()
+    procs = [ctx.Process(target=_classify_loop, args=(window, seconds, ready, start, rates)) for _ in range(processes)]
+    for p in procs:
+        p.start()
+    for _ in procs:
+        ready.get(timeout=600)
+    start.set()
+    total = sum(rates.get(timeout=600) for _ in procs)
+    for p in procs:
+        p.join()
+    return total
+
+
 def bench_server(tree: Path, workers: int, reqs: dict, args: argparse.Namespace, ref: tuple[float, float]) -> list:
     """One server's figures for each body, printed as they come; the rows of the closing table."""
     server = Served(workers, tree)
@@ -261,7 +295,8 @@ def bench_server(tree: Path, workers: int, reqs: dict, args: argparse.Namespace,
             print(f"  {name:10s}: http.client p50 {p50:6.2f} ms p99 {p99:6.2f} ms (server-side p50 {inside:5.2f} ms); "
                   f"wrk 1 conn p50 {one['p50']:6.2f} ms p99 {one['p99']:6.2f} ms; wrk {args.concurrency} conns "
                   f"{many['rps']:6.1f} req/s ({many['errors']} errors; wrk {100 * many['client_core']:.0f}% of a "
-                  f"core, server {many['server_cores']:.2f} cores)", flush=True)
+                  f"core, server {many['server_cores']:.2f} cores; CPU a request: server "
+                  f"{_cpu_ms(many, 'server_cores'):.2f} ms, wrk {_cpu_ms(many, 'client_core'):.2f} ms)", flush=True)
         rss = server.rss_mib()
         print(f"  RSS {' + '.join(f'{r:.0f}' for r in rss)} MiB (the server process"
               f"{', then its children' if len(rss) > 1 else ''})")
@@ -298,18 +333,30 @@ def main() -> None:
             ref = reference_ms(served, window, args.requests)
             print(f"{tree} ({_commit(tree)}), {workers} worker(s); load {os.getloadavg()[0]:.2f} (1 min); "
                   f"in-process classify_window p50 {ref[0]:.2f} ms, p99 {ref[1]:.2f} ms (the reference)", flush=True)
+            if workers > 1:
+                rate = parallel_rate(window, workers, args.duration)
+                print(f"  classify_window in {workers} processes at once, no HTTP: {rate:.1f} calls/s = "
+                      f"{rate / (workers / (ref[0] / 1e3)):.2f} x ({workers} / in-process p50): the most {workers} "
+                      f"workers could answer here", flush=True)
             rows += bench_server(tree, workers, reqs, args, ref)
     print(f"\ntargets, as ratios in this run (wrk: {args.concurrency} connections for req/s):")
     print("| tree | workers | body | in-process p50 ms | http.client p50 - in-process ms | wrk 1 conn p50 - in-process "
-          "ms | p99/p50 (wrk 1 conn) | req/s | req/s / (workers / in-process p50) | wrk CPU, % of a core |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "ms | p99/p50 (wrk 1 conn) | req/s | req/s / (workers / in-process p50) | wrk CPU, % of a core | server CPU "
+          "a request ms | wrk CPU a request ms |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         ideal = r["workers"] / (r["ref"] / 1e3)
         print(f"| {r['tree']} | {r['workers']} | {r['body']} | {r['ref']:.2f} | {r['p50'] - r['ref']:+.2f} | "
               f"{r['wrk1']['p50'] - r['ref']:+.2f} | {r['wrk1']['p99'] / r['wrk1']['p50']:.2f} | "
-              f"{r['wrkN']['rps']:.1f} | {r['wrkN']['rps'] / ideal:.2f} | {100 * r['wrkN']['client_core']:.0f} |")
+              f"{r['wrkN']['rps']:.1f} | {r['wrkN']['rps'] / ideal:.2f} | {100 * r['wrkN']['client_core']:.0f} | "
+              f"{_cpu_ms(r['wrkN'], 'server_cores'):.2f} | {_cpu_ms(r['wrkN'], 'client_core'):.2f} |")
     print("(targets: binary p50 - in-process <= +1 ms; p99/p50 <= 3; 2 workers >= 0.7; JSON p50 - in-process "
           "<= +15 ms)")
+
+
+def _cpu_ms(run: dict[str, float], key: str) -> float:
+    """CPU time a request of a wrk run, in ms: ``key``'s share of a core over the requests/s."""
+    return 1e3 * run[key] / run["rps"]
 
 
 def _commit(tree: Path) -> str:
