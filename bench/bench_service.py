@@ -94,19 +94,47 @@ def timed(fn, n: int) -> list[float]:
     return out
 
 
+#: glibc malloc's thresholds for the floor's process: freed buffers kept, as the service's heap keeps them.
+FLOOR_MALLOC_ENV = {"MALLOC_TRIM_THRESHOLD_": str(256 * 2**20), "MALLOC_MMAP_THRESHOLD_": str(32 * 2**20)}
+#: The answer :func:`floor_app` gives: as long as the service's answer to the bench window (~2.4 kB).
+FLOOR_ANSWER = b'{"answer": "' + b"x" * 2380 + b'"}'
+
+
+async def floor_app(scope, receive, send) -> None:
+    """The HTTP floor: an ASGI app that reads a request's body whole and answers :data:`FLOOR_ANSWER`, served by
+    uvicorn as ``epg serve`` serves the service (``Served(floor=True)``), so that its CPU time a request is what
+    uvicorn, the loopback and the kernel cost for this body before any of the service's work."""
+    if scope["type"] == "lifespan":
+        while (await receive())["type"] != "lifespan.shutdown":
+            await send({"type": "lifespan.startup.complete"})
+        await send({"type": "lifespan.shutdown.complete"})
+        return
+    more = True
+    while more:
+        more = (await receive()).get("more_body", False)
+    await send({"type": "http.response.start", "status": 200,
+                "headers": [(b"content-type", b"application/json"), (b"content-length", b"%d" % len(FLOOR_ANSWER))]})
+    await send({"type": "http.response.body", "body": FLOOR_ANSWER})
+
+
 class Served:
     """``python3 -m epg serve`` from the source tree ``tree`` on a free loopback port, over a store of its own,
-    access log and job runner off (a line per request and a polling runner are not the service)."""
+    access log and job runner off (a line per request and a polling runner are not the service); ``floor``:
+    uvicorn serving :func:`floor_app` instead, with the same workers."""
 
-    def __init__(self, workers: int, tree: Path = ROOT):
+    def __init__(self, workers: int, tree: Path = ROOT, floor: bool = False):
         with socket.socket() as s:
             s.bind(("127.0.0.1", 0))
             self.port = s.getsockname()[1]
         self.data_dir = tempfile.mkdtemp(prefix="bench-service-")
         env = {**os.environ, "PYTHONPATH": str(tree), "EPG_ACCESS_LOG": "false", "EPG_LOG_LEVEL": "warning",
                "EPG_DATA_DIR": self.data_dir, "EPG_JOB_RUNNER": "false"}
-        self.proc = subprocess.Popen([sys.executable, "-m", "epg", "serve", "--port", str(self.port), "--workers",
-                                      str(workers)], cwd=tree, env=env)
+        command = ["-m", "uvicorn", "--app-dir", str(ROOT / "bench"), "bench_service:floor_app", "--no-access-log",
+                   "--log-level", "warning"] if floor else ["-m", "epg", "serve"]
+        if floor:  # glibc would hand the small heap's freed body buffers back and fault them in again per request
+            env.update(FLOOR_MALLOC_ENV)  # (half its CPU under perf): the service's big heap keeps them (no faults)
+        self.proc = subprocess.Popen([sys.executable, *command, "--port", str(self.port), "--workers", str(workers)],
+                                     cwd=tree, env=env)
         deadline = time.monotonic() + 180
         while time.monotonic() < deadline:
             try:
@@ -305,6 +333,19 @@ def bench_server(tree: Path, workers: int, reqs: dict, args: argparse.Namespace,
     return rows
 
 
+def bench_floor(workers: int, request: tuple[str, bytes, dict[str, str]], args: argparse.Namespace) -> dict:
+    """wrk with ``--concurrency`` connections against :func:`floor_app` on ``workers`` workers, printed."""
+    server = Served(workers, floor=True)
+    try:
+        many = wrk(server.port, request, args.concurrency, args.duration, server)
+    finally:
+        server.stop()
+    print(f"  the HTTP floor (uvicorn, {workers} worker(s), an app that reads the binary body and answers "
+          f"{len(FLOOR_ANSWER)} bytes): wrk {args.concurrency} conns {many['rps']:.1f} req/s; CPU a request: server "
+          f"{_cpu_ms(many, 'server_cores'):.2f} ms, wrk {_cpu_ms(many, 'client_core'):.2f} ms", flush=True)
+    return many
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--requests", type=int, default=300, help="sequential requests per body (300)")
@@ -334,11 +375,12 @@ def main() -> None:
             print(f"{tree} ({_commit(tree)}), {workers} worker(s); load {os.getloadavg()[0]:.2f} (1 min); "
                   f"in-process classify_window p50 {ref[0]:.2f} ms, p99 {ref[1]:.2f} ms (the reference)", flush=True)
             if workers > 1:
-                rate = parallel_rate(window, workers, args.duration)
+                rate = parallel = parallel_rate(window, workers, args.duration)
                 print(f"  classify_window in {workers} processes at once, no HTTP: {rate:.1f} calls/s = "
                       f"{rate / (workers / (ref[0] / 1e3)):.2f} x ({workers} / in-process p50): the most {workers} "
                       f"workers could answer here", flush=True)
             rows += bench_server(tree, workers, reqs, args, ref)
+    floor = {workers: bench_floor(workers, every["binary"], args) for workers in (1, 2)}
     print(f"\ntargets, as ratios in this run (wrk: {args.concurrency} connections for req/s):")
     print("| tree | workers | body | in-process p50 ms | http.client p50 - in-process ms | wrk 1 conn p50 - in-process "
           "ms | p99/p50 (wrk 1 conn) | req/s | req/s / (workers / in-process p50) | wrk CPU, % of a core | server CPU "
@@ -352,6 +394,12 @@ def main() -> None:
               f"{_cpu_ms(r['wrkN'], 'server_cores'):.2f} | {_cpu_ms(r['wrkN'], 'client_core'):.2f} |")
     print("(targets: binary p50 - in-process <= +1 ms; p99/p50 <= 3; 2 workers >= 0.7; JSON p50 - in-process "
           "<= +15 ms)")
+    ref_ms = rows[-1]["ref"]
+    per_request = 2 / parallel * 1e3 + _cpu_ms(floor[2], "server_cores") + _cpu_ms(floor[2], "client_core")
+    print(f"2 workers' ceiling, if the 2 cores were the bench's alone: classify_window {2 / parallel * 1e3:.2f} ms of "
+          f"a core a call (2 processes at once) + the HTTP floor's server {_cpu_ms(floor[2], 'server_cores'):.2f} ms + "
+          f"wrk {_cpu_ms(floor[2], 'client_core'):.2f} ms = {per_request:.2f} ms a request: at most "
+          f"{2e3 / per_request:.0f} req/s = {2e3 / per_request / (2e3 / ref_ms):.2f} x (2 / in-process p50)")
 
 
 def _cpu_ms(run: dict[str, float], key: str) -> float:

@@ -91,7 +91,7 @@ def _run(out: Path, args: argparse.Namespace):
 
     from epg.report import AssetReport, write_report
     from monitor.ingest.bus import bus_factory
-    from monitor.ingest.ingestion import Ingestion, warm_up_window
+    from monitor.ingest.ingestion import Ingestion
     from monitor.ingest.live import Monitor
     from monitor.ingest.recorder import recorder
     from monitor.ingest.scoring import score
@@ -100,7 +100,7 @@ def _run(out: Path, args: argparse.Namespace):
     from monitor.model_card import read_card
     from monitor.models import DEFAULT_MODEL
     from monitor.remote import RemoteClassifier
-    from monitor.serving import card_path, card_version
+    from monitor.serving import card_path, card_version, warm_up_window
     from monitor.store import db
     from service.process import ServiceProcess
     from sim.asset import Asset

@@ -70,6 +70,24 @@ class ServedModel:
                             self.window_s if record_s is None else record_s)
 
 
+    def warm_up(self) -> None:
+        """Classify two :func:`warm_up_window` windows (currents alone, then with line voltages) as a request's
+        are classified, so that a process's first-call costs (lazy imports, the compiled kernels' cache loads:
+        ~1 s for a fresh service worker) are paid before its first request rather than in it."""
+        for voltage in (False, True):
+            w = warm_up_window(self.asset, self.sample_rate_hz, self.window_s, voltage)
+            classify_window(self.model, self.window(w.current_a, w.voltage_v, w.fs_hz, w.asset))
+
+
+def warm_up_window(asset: Asset, fs_hz: float, window_s: float, voltage: bool = False) -> Window:
+    """A synthetic window, a clean three-phase current at the asset's supply frequency (and, with ``voltage``, the
+    line voltages): what a classifier is first called with (in process, or a service through its client) so that
+    its first-call costs come early."""
+    t = np.arange(round(window_s * fs_hz)) / fs_hz
+    phase = 2 * np.pi * asset.motor.supply_frequency_hz * t[:, None] - np.array([0, 2, 4]) * np.pi / 3
+    return Window(10 * np.sin(phase), 565 * np.sin(phase + np.pi / 6) if voltage else None, fs_hz, asset)
+
+
 def card_version(card: dict) -> str:
     """The version a model's card names: its own, or its model hash's first 12 hex digits."""
     return str(card.get("version") or str(card["model_hash"])[:12])

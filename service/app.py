@@ -17,6 +17,7 @@ from fastapi.openapi.utils import get_openapi
 from fastapi_offline import FastAPIOffline
 from pydantic.json_schema import models_json_schema
 
+from monitor import wire
 from monitor.store import db
 from service import __version__, errors, metrics
 from service.models import ModelSlot
@@ -42,6 +43,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         db.check_current(engine)  # a store behind this code is refused at start-up (epg serve migrates first)
         app.state.store = db.sessions(engine)
         app.state.models.attach(app.state.store, settings.model_path)
+        app.state.models.warm_up()  # before the worker takes requests: its first answer is not ~1 s late
+        wire.warm_up()
         watcher = asyncio.create_task(app.state.models.watch())  # hot-swap: the store's active version
         yield
         watcher.cancel()

@@ -107,6 +107,12 @@ class ModelSlot:
             except SQLAlchemyError as exc:  # the store unreachable for a moment: go on with the model served
                 log.error("reading the registry: %s", exc)
 
+    def warm_up(self) -> None:
+        """The served model's first-call costs paid now (:meth:`monitor.serving.ServedModel.warm_up`): at a
+        worker's start, before it takes requests. Nothing to do without a model."""
+        if self._served is not None:
+            self._served.warm_up()
+
     @property
     def ready(self) -> bool:
         return self._served is not None

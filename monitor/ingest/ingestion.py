@@ -30,7 +30,7 @@ from monitor.ingest.codec import (
 from monitor.ingest.reassembly import AssetStream, WindowCut
 from monitor.ingest.stats import IngestStats
 from monitor.sequential import AssetVerdicts
-from monitor.serving import ServedModel
+from monitor.serving import ServedModel, warm_up_window
 from monitor.window import Window
 from sim.asset import Asset
 
@@ -66,14 +66,6 @@ class LocalClassifier:
         """Classify one :func:`warm_up_window`, so that the lazy imports and first-call costs are paid before the
         bus is read, not while its frames queue up."""
         self(warm_up_window(asset, self.served.sample_rate_hz, self.served.window_s))
-
-
-def warm_up_window(asset: Asset, fs_hz: float, window_s: float) -> Window:
-    """A synthetic window, a clean three-phase current at the asset's supply frequency: what a classifier is
-    first called with (in process, or a service through its client) so that its first-call costs come early."""
-    t = np.arange(round(window_s * fs_hz)) / fs_hz
-    phase = 2 * np.pi * asset.motor.supply_frequency_hz * t[:, None] - np.array([0, 2, 4]) * np.pi / 3
-    return Window(10 * np.sin(phase), None, fs_hz, asset)
 
 
 @dataclass(frozen=True)
