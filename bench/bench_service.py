@@ -252,32 +252,36 @@ def wrk(port: int, request: tuple[str, bytes, dict[str, str]], connections: int,
             "server_cores": server_cpu / wall}
 
 
-def reference_ms(served, window: Window, n: int) -> tuple[float, float]:
-    """p50/p99 of ``classify_window`` in process, the reference: measured again before each server's runs, so that
-    a ratio compares figures taken minutes apart at most on this shared machine."""
+def reference_ms(served, window: Window, n: int) -> tuple[float, float, float]:
+    """p50/p99 of ``classify_window`` in process, the reference, and its mean CPU time a call (one thread: it is
+    the p50's when the core is the bench's): measured again before each server's runs, so that a ratio compares
+    figures taken minutes apart at most on this shared machine."""
     for _ in range(20):
         classify_window(served.model, window)
-    return percentiles_ms(timed(lambda: classify_window(served.model, window), n))
+    cpu0 = time.thread_time()
+    p50, p99 = percentiles_ms(timed(lambda: classify_window(served.model, window), n))
+    return p50, p99, 1e3 * (time.thread_time() - cpu0) / n
 
 
 def _classify_loop(window: Window, seconds: float, ready, start, rates) -> None:
-    """One process of :func:`parallel_rate`."""
+    """One process of :func:`parallel_rate`: (calls/s, CPU time a call in s) over ``seconds``."""
     served = load_served(DEFAULT_MODEL)
     for _ in range(20):
         classify_window(served.model, window)
     ready.put(None)
     start.wait()
-    n, t0 = 0, time.perf_counter()
+    n, t0, cpu0 = 0, time.perf_counter(), time.thread_time()
     while time.perf_counter() - t0 < seconds:
         classify_window(served.model, window)
         n += 1
-    rates.put(n / (time.perf_counter() - t0))
+    rates.put((n / (time.perf_counter() - t0), (time.thread_time() - cpu0) / n))
 
 
-def parallel_rate(window: Window, processes: int, seconds: float) -> float:
-    """``classify_window`` calls/s of ``processes`` processes running it at once for ``seconds``, no HTTP: what
-    that many workers could answer at most here (on a VM's two vCPUs, beside the other work, not necessarily
-    ``processes`` times one process's rate)."""
+def parallel_rate(window: Window, processes: int, seconds: float) -> tuple[float, float]:
+    """``classify_window`` in ``processes`` processes at once for ``seconds``, no HTTP: their calls/s together
+    (what that many workers could answer at most while they have the cores) and the CPU time a call in ms (on a
+    VM's two vCPUs, the second process's work costs the first some: shared caches and memory, the host's
+    scheduling)."""
     ctx = multiprocessing.get_context("spawn")
     ready, start, rates = ctx.Queue(), ctx.Event(), ctx.Queue()
     procs = [ctx.Process(target=_classify_loop, args=(window, seconds, ready, start, rates)) for _ in range(processes)]
@@ -286,13 +290,13 @@ def parallel_rate(window: Window, processes: int, seconds: float) -> float:
     for _ in procs:
         ready.get(timeout=600)
     start.set()
-    total = sum(rates.get(timeout=600) for _ in procs)
+    results = [rates.get(timeout=600) for _ in procs]
     for p in procs:
         p.join()
-    return total
+    return sum(r for r, _ in results), 1e3 * float(np.mean([c for _, c in results]))
 
 
-def bench_server(tree: Path, workers: int, reqs: dict, args: argparse.Namespace, ref: tuple[float, float]) -> list:
+def bench_server(tree: Path, workers: int, reqs: dict, args: argparse.Namespace, ref: tuple[float, ...]) -> list:
     """One server's figures for each body, printed as they come; the rows of the closing table."""
     server = Served(workers, tree)
     rows = []
@@ -375,10 +379,10 @@ def main() -> None:
             print(f"{tree} ({_commit(tree)}), {workers} worker(s); load {os.getloadavg()[0]:.2f} (1 min); "
                   f"in-process classify_window p50 {ref[0]:.2f} ms, p99 {ref[1]:.2f} ms (the reference)", flush=True)
             if workers > 1:
-                rate = parallel = parallel_rate(window, workers, args.duration)
+                rate, parallel_cpu_ms = parallel_rate(window, workers, args.duration)
                 print(f"  classify_window in {workers} processes at once, no HTTP: {rate:.1f} calls/s = "
-                      f"{rate / (workers / (ref[0] / 1e3)):.2f} x ({workers} / in-process p50): the most {workers} "
-                      f"workers could answer here", flush=True)
+                      f"{rate / (workers / (ref[0] / 1e3)):.2f} x ({workers} / in-process p50), "
+                      f"{parallel_cpu_ms:.2f} ms of CPU a call (alone: {ref[2]:.2f} ms)", flush=True)
             rows += bench_server(tree, workers, reqs, args, ref)
     floor = {workers: bench_floor(workers, every["binary"], args) for workers in (1, 2)}
     print(f"\ntargets, as ratios in this run (wrk: {args.concurrency} connections for req/s):")
@@ -395,11 +399,12 @@ def main() -> None:
     print("(targets: binary p50 - in-process <= +1 ms; p99/p50 <= 3; 2 workers >= 0.7; JSON p50 - in-process "
           "<= +15 ms)")
     ref_ms = rows[-1]["ref"]
-    per_request = 2 / parallel * 1e3 + _cpu_ms(floor[2], "server_cores") + _cpu_ms(floor[2], "client_core")
-    print(f"2 workers' ceiling, if the 2 cores were the bench's alone: classify_window {2 / parallel * 1e3:.2f} ms of "
-          f"a core a call (2 processes at once) + the HTTP floor's server {_cpu_ms(floor[2], 'server_cores'):.2f} ms + "
-          f"wrk {_cpu_ms(floor[2], 'client_core'):.2f} ms = {per_request:.2f} ms a request: at most "
-          f"{2e3 / per_request:.0f} req/s = {2e3 / per_request / (2e3 / ref_ms):.2f} x (2 / in-process p50)")
+    per_request = parallel_cpu_ms + _cpu_ms(floor[2], "server_cores") + _cpu_ms(floor[2], "client_core")
+    print(f"2 workers' ceiling from CPU time, if the 2 cores were the bench's alone: classify_window "
+          f"{parallel_cpu_ms:.2f} ms a call (2 processes at once) + the HTTP floor's server "
+          f"{_cpu_ms(floor[2], 'server_cores'):.2f} ms + wrk {_cpu_ms(floor[2], 'client_core'):.2f} ms = "
+          f"{per_request:.2f} ms a request, before any of the service's own work: at most {2e3 / per_request:.0f} "
+          f"req/s = {2e3 / per_request / (2e3 / ref_ms):.2f} x (2 / in-process p50)")
 
 
 def _cpu_ms(run: dict[str, float], key: str) -> float:
