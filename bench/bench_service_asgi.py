@@ -51,12 +51,14 @@ def main() -> None:
                                           (b"content-length", str(len(body)).encode())],
              "client": ("127.0.0.1", 1), "server": ("127.0.0.1", 80)}
     inside: list[float] = []
+    inside_cpu: list[float] = []
     classify = service.history.classify_window
 
     def timed_classify(model, window):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.thread_time()
         p = classify(model, window)
         inside.append(time.perf_counter() - t)
+        inside_cpu.append(time.thread_time() - c)
         return p
 
     service.history.classify_window = timed_classify
@@ -82,17 +84,23 @@ def main() -> None:
             for _ in range(30):
                 await call()
             inside.clear()
-            total = []
+            inside_cpu.clear()
+            total, total_cpu = [], []
             for _ in range(args.requests):
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.thread_time()
                 await call()
                 total.append(time.perf_counter() - t)
+                total_cpu.append(time.thread_time() - c)
             a, i = np.array(total) * 1e3, np.array(inside) * 1e3
+            rest_cpu = (np.array(total_cpu) - np.array(inside_cpu)) * 1e3
             print(f"{args.requests} requests; load {os.getloadavg()[0]:.2f} (1 min) on {os.cpu_count()} cores")
             print(f"app call: p50 {np.median(a):.3f} ms, min {a.min():.3f} ms")
             print(f"classify_window inside the route (the reference): p50 {np.median(i):.3f} ms, min {i.min():.3f} ms")
             print(f"the rest (app call - classify_window, per request): p50 {np.median(a - i):.3f} ms, min "
                   f"{(a - i).min():.3f} ms; p50 ratio rest/classify {np.median(a - i) / np.median(i):.2f}")
+            print(f"CPU time (the thread's, steadier than the wall on a shared machine): app call p50 "
+                  f"{np.median(total_cpu) * 1e3:.3f} ms, classify_window p50 {np.median(inside_cpu) * 1e3:.3f} ms, "
+                  f"the rest p50 {np.median(rest_cpu):.3f} ms, min {rest_cpu.min():.3f} ms")
             if args.profile:
                 import cProfile
                 import pstats
