@@ -398,13 +398,13 @@ def main() -> None:
               f"{_cpu_ms(r['wrkN'], 'server_cores'):.2f} | {_cpu_ms(r['wrkN'], 'client_core'):.2f} |")
     print("(targets: binary p50 - in-process <= +1 ms; p99/p50 <= 3; 2 workers >= 0.7; JSON p50 - in-process "
           "<= +15 ms)")
-    ref_ms = rows[-1]["ref"]
     per_request = parallel_cpu_ms + _cpu_ms(floor[2], "server_cores") + _cpu_ms(floor[2], "client_core")
     print(f"2 workers' ceiling from CPU time, if the 2 cores were the bench's alone: classify_window "
           f"{parallel_cpu_ms:.2f} ms a call (2 processes at once) + the HTTP floor's server "
           f"{_cpu_ms(floor[2], 'server_cores'):.2f} ms + wrk {_cpu_ms(floor[2], 'client_core'):.2f} ms = "
           f"{per_request:.2f} ms a request, before any of the service's own work: at most {2e3 / per_request:.0f} "
-          f"req/s = {2e3 / per_request / (2e3 / ref_ms):.2f} x (2 / in-process p50)")
+          f"req/s = {ref[2] / per_request:.2f} x (2 / in-process CPU a call, {ref[2]:.2f} ms; on a quiet machine "
+          f"the p50's)")
 
 
 def _cpu_ms(run: dict[str, float], key: str) -> float:
