@@ -12,9 +12,10 @@ the answers carry (request arrival to answer: what the service adds, without the
 two processes); then ``wrk`` (Debian's package: a C load generator on epoll, a few percent of a core where Python
 client threads took a core of their own from the two the workers share) with one connection (its p50/p99) and
 with ``--concurrency`` connections (requests/s), its own CPU time and the server's, read from the kernel, beside
-each figure; the RSS of each server process after the runs. In the same run, in process: ``classify_window`` on
-the same window (the reference) and the JSON body's decode steps (what dominates its extra time). The issue's
-targets are printed as ratios of figures measured in this run.
+each figure, and per request; the RSS of each server process after the runs. In the same run, in process:
+``classify_window`` on the same window (the reference), the same in two processes at once (what two cores give
+two workers before any HTTP: the ceiling of the 2-worker target on this machine) and the JSON body's decode steps
+(what dominates its extra time). The issue's targets are printed as ratios of figures measured in this run.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from __future__ import annotations
 import argparse
 import http.client
 import json
+import multiprocessing
 import os
 import shutil
 import socket
@@ -92,19 +94,47 @@ def timed(fn, n: int) -> list[float]:
     return out
 
 
+#: glibc malloc's thresholds for the floor's process: freed buffers kept, as the service's heap keeps them.
+FLOOR_MALLOC_ENV = {"MALLOC_TRIM_THRESHOLD_": str(256 * 2**20), "MALLOC_MMAP_THRESHOLD_": str(32 * 2**20)}
+#: The answer :func:`floor_app` gives: as long as the service's answer to the bench window (~2.4 kB).
+FLOOR_ANSWER = b'{"answer": "' + b"x" * 2380 + b'"}'
+
+
+async def floor_app(scope, receive, send) -> None:
+    """The HTTP floor: an ASGI app that reads a request's body whole and answers :data:`FLOOR_ANSWER`, served by
+    uvicorn as ``epg serve`` serves the service (``Served(floor=True)``), so that its CPU time a request is what
+    uvicorn, the loopback and the kernel cost for this body before any of the service's work."""
+    if scope["type"] == "lifespan":
+        while (await receive())["type"] != "lifespan.shutdown":
+            await send({"type": "lifespan.startup.complete"})
+        await send({"type": "lifespan.shutdown.complete"})
+        return
+    more = True
+    while more:
+        more = (await receive()).get("more_body", False)
+    await send({"type": "http.response.start", "status": 200,
+                "headers": [(b"content-type", b"application/json"), (b"content-length", b"%d" % len(FLOOR_ANSWER))]})
+    await send({"type": "http.response.body", "body": FLOOR_ANSWER})
+
+
 class Served:
     """``python3 -m epg serve`` from the source tree ``tree`` on a free loopback port, over a store of its own,
-    access log and job runner off (a line per request and a polling runner are not the service)."""
+    access log and job runner off (a line per request and a polling runner are not the service); ``floor``:
+    uvicorn serving :func:`floor_app` instead, with the same workers."""
 
-    def __init__(self, workers: int, tree: Path = ROOT):
+    def __init__(self, workers: int, tree: Path = ROOT, floor: bool = False):
         with socket.socket() as s:
             s.bind(("127.0.0.1", 0))
             self.port = s.getsockname()[1]
         self.data_dir = tempfile.mkdtemp(prefix="bench-service-")
         env = {**os.environ, "PYTHONPATH": str(tree), "EPG_ACCESS_LOG": "false", "EPG_LOG_LEVEL": "warning",
                "EPG_DATA_DIR": self.data_dir, "EPG_JOB_RUNNER": "false"}
-        self.proc = subprocess.Popen([sys.executable, "-m", "epg", "serve", "--port", str(self.port), "--workers",
-                                      str(workers)], cwd=tree, env=env)
+        command = ["-m", "uvicorn", "--app-dir", str(ROOT / "bench"), "bench_service:floor_app", "--no-access-log",
+                   "--log-level", "warning"] if floor else ["-m", "epg", "serve"]
+        if floor:  # glibc would hand the small heap's freed body buffers back and fault them in again per request
+            env.update(FLOOR_MALLOC_ENV)  # (half its CPU under perf): the service's big heap keeps them (no faults)
+        self.proc = subprocess.Popen([sys.executable, *command, "--port", str(self.port), "--workers", str(workers)],
+                                     cwd=tree, env=env)
         deadline = time.monotonic() + 180
         while time.monotonic() < deadline:
             try:
@@ -222,15 +252,51 @@ def wrk(port: int, request: tuple[str, bytes, dict[str, str]], connections: int,
             "server_cores": server_cpu / wall}
 
 
-def reference_ms(served, window: Window, n: int) -> tuple[float, float]:
-    """p50/p99 of ``classify_window`` in process, the reference: measured again before each server's runs, so that
-    a ratio compares figures taken minutes apart at most on this shared machine."""
+def reference_ms(served, window: Window, n: int) -> tuple[float, float, float]:
+    """p50/p99 of ``classify_window`` in process, the reference, and its mean CPU time a call (one thread: it is
+    the p50's when the core is the bench's): measured again before each server's runs, so that a ratio compares
+    figures taken minutes apart at most on this shared machine."""
     for _ in range(20):
         classify_window(served.model, window)
-    return percentiles_ms(timed(lambda: classify_window(served.model, window), n))
+    cpu0 = time.thread_time()
+    p50, p99 = percentiles_ms(timed(lambda: classify_window(served.model, window), n))
+    return p50, p99, 1e3 * (time.thread_time() - cpu0) / n
 
 
-def bench_server(tree: Path, workers: int, reqs: dict, args: argparse.Namespace, ref: tuple[float, float]) -> list:
+def _classify_loop(window: Window, seconds: float, ready, start, rates) -> None:
+    """One process of :func:`parallel_rate`: (calls/s, CPU time a call in s) over ``seconds``."""
+    served = load_served(DEFAULT_MODEL)
+    for _ in range(20):
+        classify_window(served.model, window)
+    ready.put(None)
+    start.wait()
+    n, t0, cpu0 = 0, time.perf_counter(), time.thread_time()
+    while time.perf_counter() - t0 < seconds:
+        classify_window(served.model, window)
+        n += 1
+    rates.put((n / (time.perf_counter() - t0), (time.thread_time() - cpu0) / n))
+
+
+def parallel_rate(window: Window, processes: int, seconds: float) -> tuple[float, float]:
+    """``classify_window`` in ``processes`` processes at once for ``seconds``, no HTTP: their calls/s together
+    (what that many workers could answer at most while they have the cores) and the CPU time a call in ms (on a
+    VM's two vCPUs, the second process's work costs the first some: shared caches and memory, the host's
+    scheduling)."""
+    ctx = multiprocessing.get_context("spawn")
+    ready, start, rates = ctx.Queue(), ctx.Event(), ctx.Queue()
+    procs = [ctx.Process(target=_classify_loop, args=(window, seconds, ready, start, rates)) for _ in range(processes)]
+    for p in procs:
+        p.start()
+    for _ in procs:
+        ready.get(timeout=600)
+    start.set()
+    results = [rates.get(timeout=600) for _ in procs]
+    for p in procs:
+        p.join()
+    return sum(r for r, _ in results), 1e3 * float(np.mean([c for _, c in results]))
+
+
+def bench_server(tree: Path, workers: int, reqs: dict, args: argparse.Namespace, ref: tuple[float, ...]) -> list:
     """One server's figures for each body, printed as they come; the rows of the closing table."""
     server = Served(workers, tree)
     rows = []
@@ -261,13 +327,27 @@ def bench_server(tree: Path, workers: int, reqs: dict, args: argparse.Namespace,
             print(f"  {name:10s}: http.client p50 {p50:6.2f} ms p99 {p99:6.2f} ms (server-side p50 {inside:5.2f} ms); "
                   f"wrk 1 conn p50 {one['p50']:6.2f} ms p99 {one['p99']:6.2f} ms; wrk {args.concurrency} conns "
                   f"{many['rps']:6.1f} req/s ({many['errors']} errors; wrk {100 * many['client_core']:.0f}% of a "
-                  f"core, server {many['server_cores']:.2f} cores)", flush=True)
+                  f"core, server {many['server_cores']:.2f} cores; CPU a request: server "
+                  f"{_cpu_ms(many, 'server_cores'):.2f} ms, wrk {_cpu_ms(many, 'client_core'):.2f} ms)", flush=True)
         rss = server.rss_mib()
         print(f"  RSS {' + '.join(f'{r:.0f}' for r in rss)} MiB (the server process"
               f"{', then its children' if len(rss) > 1 else ''})")
     finally:
         server.stop()
     return rows
+
+
+def bench_floor(workers: int, request: tuple[str, bytes, dict[str, str]], args: argparse.Namespace) -> dict:
+    """wrk with ``--concurrency`` connections against :func:`floor_app` on ``workers`` workers, printed."""
+    server = Served(workers, floor=True)
+    try:
+        many = wrk(server.port, request, args.concurrency, args.duration, server)
+    finally:
+        server.stop()
+    print(f"  the HTTP floor (uvicorn, {workers} worker(s), an app that reads the binary body and answers "
+          f"{len(FLOOR_ANSWER)} bytes): wrk {args.concurrency} conns {many['rps']:.1f} req/s; CPU a request: server "
+          f"{_cpu_ms(many, 'server_cores'):.2f} ms, wrk {_cpu_ms(many, 'client_core'):.2f} ms", flush=True)
+    return many
 
 
 def main() -> None:
@@ -298,18 +378,38 @@ def main() -> None:
             ref = reference_ms(served, window, args.requests)
             print(f"{tree} ({_commit(tree)}), {workers} worker(s); load {os.getloadavg()[0]:.2f} (1 min); "
                   f"in-process classify_window p50 {ref[0]:.2f} ms, p99 {ref[1]:.2f} ms (the reference)", flush=True)
+            if workers > 1:
+                rate, parallel_cpu_ms = parallel_rate(window, workers, args.duration)
+                print(f"  classify_window in {workers} processes at once, no HTTP: {rate:.1f} calls/s = "
+                      f"{rate / (workers / (ref[0] / 1e3)):.2f} x ({workers} / in-process p50), "
+                      f"{parallel_cpu_ms:.2f} ms of CPU a call (alone: {ref[2]:.2f} ms)", flush=True)
             rows += bench_server(tree, workers, reqs, args, ref)
+    floor = {workers: bench_floor(workers, every["binary"], args) for workers in (1, 2)}
     print(f"\ntargets, as ratios in this run (wrk: {args.concurrency} connections for req/s):")
     print("| tree | workers | body | in-process p50 ms | http.client p50 - in-process ms | wrk 1 conn p50 - in-process "
-          "ms | p99/p50 (wrk 1 conn) | req/s | req/s / (workers / in-process p50) | wrk CPU, % of a core |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "ms | p99/p50 (wrk 1 conn) | req/s | req/s / (workers / in-process p50) | wrk CPU, % of a core | server CPU "
+          "a request ms | wrk CPU a request ms |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         ideal = r["workers"] / (r["ref"] / 1e3)
         print(f"| {r['tree']} | {r['workers']} | {r['body']} | {r['ref']:.2f} | {r['p50'] - r['ref']:+.2f} | "
               f"{r['wrk1']['p50'] - r['ref']:+.2f} | {r['wrk1']['p99'] / r['wrk1']['p50']:.2f} | "
-              f"{r['wrkN']['rps']:.1f} | {r['wrkN']['rps'] / ideal:.2f} | {100 * r['wrkN']['client_core']:.0f} |")
+              f"{r['wrkN']['rps']:.1f} | {r['wrkN']['rps'] / ideal:.2f} | {100 * r['wrkN']['client_core']:.0f} | "
+              f"{_cpu_ms(r['wrkN'], 'server_cores'):.2f} | {_cpu_ms(r['wrkN'], 'client_core'):.2f} |")
     print("(targets: binary p50 - in-process <= +1 ms; p99/p50 <= 3; 2 workers >= 0.7; JSON p50 - in-process "
           "<= +15 ms)")
+    per_request = parallel_cpu_ms + _cpu_ms(floor[2], "server_cores") + _cpu_ms(floor[2], "client_core")
+    print(f"2 workers' ceiling from CPU time, if the 2 cores were the bench's alone: classify_window "
+          f"{parallel_cpu_ms:.2f} ms a call (2 processes at once) + the HTTP floor's server "
+          f"{_cpu_ms(floor[2], 'server_cores'):.2f} ms + wrk {_cpu_ms(floor[2], 'client_core'):.2f} ms = "
+          f"{per_request:.2f} ms a request, before any of the service's own work: at most {2e3 / per_request:.0f} "
+          f"req/s = {ref[2] / per_request:.2f} x (2 / in-process CPU a call, {ref[2]:.2f} ms; on a quiet machine "
+          f"the p50's)")
+
+
+def _cpu_ms(run: dict[str, float], key: str) -> float:
+    """CPU time a request of a wrk run, in ms: ``key``'s share of a core over the requests/s."""
+    return 1e3 * run[key] / run["rps"]
 
 
 def _commit(tree: Path) -> str:
