@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.integrate import solve
 from sim.params import OperatingPoint, ParameterError, Preset
 from sim.regimes import (
     MAX_PERIOD,
@@ -32,12 +31,10 @@ from sim.simulate import (
     SimulationResult,
     SolverOptions,
     build,
-    integrate_gear,
     simulate_model,
     state_scales,
-    tolerances,
 )
-from sim.tangent import exponent, record_tangent, section_map_lyapunov_tangent
+from sim.tangent import exponent, next_return, record_tangent, section_map_lyapunov_tangent
 
 
 @dataclass(frozen=True)
@@ -137,27 +134,19 @@ def section_map_lyapunov(model: Model, y_section: np.ndarray, n_returns: int, *,
     """Largest exponent of the return map, per mesh cycle, from a state on the section (see module docstring)."""
     scale = _section_scale(model)
     keep = np.isfinite(scale)
-    r, a = tolerances(model, rtol)
-    h_max = model.mesh_period_s / max_step_per_mesh
     rng = np.random.default_rng(seed)
     direction = np.zeros_like(y_section)
     direction[keep] = rng.standard_normal(keep.sum())
     direction /= np.linalg.norm(direction[keep])
-    skip = 0.25 * model.mesh_period_s  # a start on the section is not a return
 
-    def next_return(y: np.ndarray) -> np.ndarray:
-        traj = solve(integrate_gear, y, 0.0, 10.0 * model.mesh_period_s, model.system, rtol=r, atol=a, h_max=h_max,
-                     sample_dt=None, section_from=skip, section_capacity=1, stop_when_full=True,
-                     first_step=h_max / 4)
-        if not traj.ok:
-            raise FloatingPointError("the solver failed while estimating the Lyapunov exponent")
-        return traj.y_end
+    def step(y: np.ndarray) -> np.ndarray:
+        return next_return(model, y, rtol=rtol, max_step_per_mesh=max_step_per_mesh)
 
     a_state = y_section.copy()
     b_state = a_state + perturbation * direction * np.where(keep, scale, 0.0)
     logs = np.empty(n_returns)
     for k in range(n_returns):
-        a_state, b_state = next_return(a_state), next_return(b_state)
+        a_state, b_state = step(a_state), step(b_state)
         sep = np.where(keep, (b_state - a_state) / scale, 0.0)
         dist = float(np.linalg.norm(sep))
         floor = 1e-15

@@ -65,6 +65,65 @@ def exponent(log_stretch: np.ndarray) -> LyapunovEstimate:
     return lyapunov_from_log_stretch(log_stretch, 1.0, unit="return")
 
 
+def next_return(model: Model, y: np.ndarray, *, rtol: float = 1e-10, max_step_per_mesh: float = 40.0,
+                fixed_steps_per_mesh: int = 0) -> np.ndarray:
+    """The section map: from a state on the section, the state at its next crossing (the twins' step); with
+    ``fixed_steps_per_mesh`` > 0 at that fixed step instead of under error control."""
+    r, a = tolerances(model, rtol)
+    h_max = model.mesh_period_s / max_step_per_mesh
+    fixed = model.mesh_period_s / fixed_steps_per_mesh if fixed_steps_per_mesh > 0 else 0.0
+    traj = solve(integrate_gear, y, 0.0, 10.0 * model.mesh_period_s, model.system, rtol=r, atol=a, h_max=h_max,
+                 sample_dt=None, section_from=0.25 * model.mesh_period_s, section_capacity=1, stop_when_full=True,
+                 first_step=h_max / 4, fixed_step=fixed)
+    if not traj.ok:
+        raise FloatingPointError(f"the solver failed on a return of the section map ({traj.message})")
+    return traj.y_end
+
+
+def section_map_multipliers(model: Model, y_section: np.ndarray, period: int, *, steps_per_mesh: int = 800,
+                            newton_steps: int = 8, fd_step: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """The exact answer the exponent estimates converge to on a period-``period`` orbit: (the Floquet multipliers
+    of the ``period``-return map, largest modulus first; the orbit's section state).
+
+    Newton's method on P^n(z) = z in the angle-free scaled state z, from ``y_section`` near the orbit, with the
+    Jacobian by central differences of step ``fd_step``. The map is integrated at a fixed step
+    (``steps_per_mesh`` a mesh cycle): under error control the step sequence itself changes with the
+    perturbation, and that noise over ``fd_step`` moved λ₁ by 1e-3 between steps of 1e-5 and 1e-6. At the
+    period-2 test point λ₁ reads −0.007662 / −0.007665 at steps 1e-6 / 1e-7, within 3e-5 at 400, 800 and 1600
+    steps a mesh cycle (1e-5 straddles the dead zone's kinks: −0.0067). The
+    leading exponent per mesh cycle is then ln|μ₁| / n. Why it is needed: a slowly contracting orbit with
+    complex pairs of nearly equal modulus (the period-2 test point: |μ| 0.985 and 0.974) turns an estimate's
+    vector towards the leading direction only over hundreds of returns, so two estimates can differ without
+    either being wrong; this is what both should approach."""
+    ix = model.index
+    scale = state_scales(model)
+    keep = np.ones(y_section.size, dtype=bool)
+    keep[ix.theta_sun] = False
+
+    def power(z: np.ndarray, theta: float) -> np.ndarray:
+        y = np.empty(keep.size)
+        y[keep], y[ix.theta_sun] = z * scale[keep], theta
+        for _ in range(period):
+            y = next_return(model, y, fixed_steps_per_mesh=steps_per_mesh)
+        return y
+
+    y = y_section.copy()
+    for _ in range(newton_steps):
+        z, theta = y[keep] / scale[keep], y[ix.theta_sun]
+        image = power(z, theta)[keep] / scale[keep]
+        jac = np.empty((z.size, z.size))
+        for j in range(z.size):
+            dz = np.zeros(z.size)
+            dz[j] = fd_step
+            jac[:, j] = (power(z + dz, theta)[keep] - power(z - dz, theta)[keep]) / scale[keep] / (2 * fd_step)
+        residual = image - z
+        if np.linalg.norm(residual) < 1e-9 * max(1.0, np.linalg.norm(z)):
+            break
+        y[keep] = (z + np.linalg.solve(jac - np.eye(z.size), -residual)) * scale[keep]
+    mu = np.linalg.eigvals(jac)
+    return mu[np.argsort(-np.abs(mu))], y
+
+
 def section_map_lyapunov_tangent(model: Model, y_section: np.ndarray, n_returns: int, *, rtol: float = 1e-8,
                                  max_step_per_mesh: float = 40.0, seed: int = 0) -> LyapunovEstimate:
     """Largest exponent of the return map, per mesh cycle, from a state on the section: the tangent counterpart

@@ -10,11 +10,18 @@ sample clock, so their samples line up by index; a window is cut when every chan
 refused for the missing samples once another channel is :data:`SLACK_S` past its end. After a refused window the
 next starts at the first sample every channel holds, so a long gap costs a bounded number of refusals.
 
-Losses the index cannot count (whole turns of its modulus) are inferred from the time between blocks at the
-stream's *pace*: the samples it delivers per second of its own timestamps, measured over :data:`PACE_SPAN_S`,
-which is its declared rate only when it is sent in real time. A log played at a fifth of its pace (canplayer of
-a stretched log, a sender on a stalled machine) then reads a 0.2 s pause as 0.2 s of its own time — a pause, not
-two lost turns of a 10-bit index at the declared rate.
+A block whose counter and index both go on from the last one continues its channel however long the silence
+before it: that is a *pause* (counted), a sender whose clock slipped while it waited for its solver (``epg
+sensor``) or a paused player. With ``epg.dbc``'s 4-bit counter, 10-bit index and blocks of 3 or 31 samples a loss
+leaves both going on only when it is a multiple of 1024 blocks (1 in 1024 for a loss of random length), so reading
+such a silence as lost turns — as this module once did at the stream's pace — is nearly always wrong: a live
+``epg demo``'s 0.87 s slip became 17408 "missing" samples, two refused windows and every later window 1.7 s late
+against the scenario's clock.
+
+Losses the index cannot count (whole turns of its modulus, where the counter does not go on) are inferred from
+the time between blocks at the stream's *pace*: the samples it delivers per second of its own timestamps,
+measured over :data:`PACE_SPAN_S` (again after a pause), which is its declared rate only when it is sent in real
+time — a log played at a fifth of its pace that loses 0.7 s of its signal is silent for 3.5 s of its own clock.
 """
 
 from __future__ import annotations
@@ -140,7 +147,9 @@ class AssetStream:
             t_prev = np.concatenate(([ch.ts], ts[:-1]))
             dt = ts - t_prev
             if np.all(((counter - c_prev) % counter_modulo == 1) & ((first - f_prev - spf) % first_modulo == 0)
-                      & (dt >= 0) & (dt < tol)):
+                      & (dt >= 0)):
+                if (paused := int(np.count_nonzero(dt >= tol))):
+                    self._paused(paused)
                 self._write(k, ch.next_abs, values.reshape(-1), len(ts) * spf, float(ts[-1]))
                 self._arrived(k, seq, ch.next_abs + spf * np.arange(1, len(ts) + 1), ts)
                 ch.next_abs += len(ts) * spf
@@ -187,7 +196,9 @@ class AssetStream:
                 ch.next_abs += spf
                 ch.counter, ch.jumped, ch.first, ch.ts = (ch.counter + 1) % counter_modulo, counter, first, ts
                 return False
-            if d_first == 0 and ts - ch.ts < tol:
+            if d_first == 0 and (ts - ch.ts < tol or counted):
+                if ts - ch.ts >= tol:
+                    self._paused(1)
                 start = ch.next_abs
             else:
                 start = self._place(first, ts, seq, spf, first_modulo, ch.next_abs)
@@ -200,6 +211,12 @@ class AssetStream:
         ch.next_abs = start + spf
         ch.counter, ch.jumped, ch.first, ch.ts = counter, None, first, ts
         return True
+
+    def _paused(self, n: int) -> None:
+        """``n`` blocks came after a pause: counted, and the pace's span starts again after it (a pause inside
+        the span would lower the pace and with it every tolerance and inferred loss that follows)."""
+        self.stats.count("pauses", n)
+        self._pace_from = None
 
     def _place(self, first: int, ts: float, seq: int, spf: int, first_modulo: int, floor: int | None) -> int:
         """The clock position of a block that does not continue its channel: the value ≡ ``first`` (mod

@@ -10,7 +10,7 @@ from sim.labels import LabelOptions, label_run, section_map_lyapunov
 from sim.params import OperatingPoint
 from sim.regimes import classify_flow
 from sim.simulate import build, simulate_model
-from sim.tangent import exponent, record_tangent, section_map_lyapunov_tangent
+from sim.tangent import exponent, record_tangent, section_map_lyapunov_tangent, section_map_multipliers
 
 
 @njit(cache=True)
@@ -93,21 +93,40 @@ def test_tangent_settings_are_checked():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("op", [
-    pytest.param(OperatingPoint(damping_ratio=0.15, wear_um=15.0), id="period-2", marks=pytest.mark.xfail(
-        strict=True, reason="CI at 77daec9: the tangent's last-half exponent -0.0156 against the twins' -0.0052 "
-                            "(whole-run values within 10 %): why is open (issue 21); the labeller keeps the twins")),
-    pytest.param(OperatingPoint(wear_um=40.0), id="chaotic")])
-def test_gear_tangent_matches_twins_and_is_independent_of_rtol(op):
+def test_gear_chaotic_tangent_matches_twins_and_is_independent_of_rtol():
     """From the same section state, 300 returns: the tangent at rtol 1e-8 and 1e-10 and the twins at 1e-10."""
-    lr = label_run("paper", op, options=LabelOptions(section_points=200, lyapunov_returns=0))
+    lr = label_run("paper", OperatingPoint(wear_um=40.0), options=LabelOptions(section_points=200,
+                                                                              lyapunov_returns=0))
     y = lr.result.section_states[-1]
     coarse, fine = (section_map_lyapunov_tangent(lr.result.model, y, 300, rtol=r) for r in (1e-8, 1e-10))
     twin = section_map_lyapunov(lr.result.model, y, 300)
-    if twin.value > 0.1:  # chaos: the same exponent within the statistics of 300 returns
-        assert coarse.value == pytest.approx(twin.value, rel=0.1)
-        assert fine.value == pytest.approx(twin.value, rel=0.1)
-    else:  # the period-2 orbit contracts slowly: its last half reads the same to 1e-3 per mesh cycle
-        assert twin.last_half < -0.003
-        assert coarse.last_half == pytest.approx(twin.last_half, abs=1e-3)
-        assert fine.last_half == pytest.approx(twin.last_half, abs=1e-3)
+    assert twin.value > 0.1
+    assert coarse.value == pytest.approx(twin.value, rel=0.1)
+    assert fine.value == pytest.approx(twin.value, rel=0.1)
+
+
+@pytest.mark.slow
+def test_gear_period_2_exponents_approach_its_floquet_multiplier():
+    """The period-2 point (ζ 0.15, wear 15 µm) against its exact answer, ln|μ₁| / 2 of the 2-return map's
+    Floquet multipliers (Newton + central differences, :func:`sim.tangent.section_map_multipliers`).
+
+    Measured at 4ca8616 (bench/tangent_floquet.py): multipliers 0.111 ± 0.979i (|μ| 0.9848) and −0.918 ± 0.327i
+    (|μ| 0.9743), so λ₁ = −0.00765 per mesh cycle; the tangent over 300 / 1000 / 2000 returns −0.0134 / −0.0082 /
+    −0.0076, the twins +0.0000 / −0.0055 / −0.0065. The second pair's modulus is within 1 % of the first's, so an
+    estimate's vector turns to the leading direction only over hundreds of returns: the 300-return comparison of
+    the two methods this test used to make (tangent −0.0156 against twins −0.0052 over the last half) compared two
+    unconverged estimates; the tangent approaches λ₁ faster."""
+    lr = label_run("paper", OperatingPoint(damping_ratio=0.15, wear_um=15.0),
+                   options=LabelOptions(section_points=200, lyapunov_returns=0))
+    assert (lr.regime.regime, lr.regime.period) == ("periodic", 2)
+    model = lr.result.model
+    mu, y = section_map_multipliers(model, lr.result.section_states[-1], 2)
+    assert np.all(np.abs(mu) < 1.0)  # a stable orbit
+    exact = float(np.log(np.abs(mu[0])) / 2)
+    assert -0.0085 < exact < -0.007
+    for rtol in (1e-8, 1e-10):
+        tangent = section_map_lyapunov_tangent(model, y, 2000, rtol=rtol)
+        assert tangent.value == pytest.approx(exact, abs=1e-3) and tangent.last_half == pytest.approx(exact, abs=1e-3)
+    twin = section_map_lyapunov(model, y, 2000)
+    assert twin.value == pytest.approx(exact, abs=2e-3)
+    assert abs(tangent.value - exact) < abs(twin.value - exact)

@@ -239,3 +239,23 @@ def test_a_loss_in_a_slowly_played_log_is_counted_at_its_pace():
     lost = {int(c["message"].split(": ")[1].split()[0]) for r in refused for c in r["refused"]}
     assert lost and all(abs(n - 0.7 * FS) < 31 for n in lost), lost  # 0.7 s, to the block (31 samples)
     _exact(results, kept, data)
+
+
+@pytest.mark.parametrize("fd, six", [(True, True), (False, False)])
+@pytest.mark.parametrize("pause_s", [1.9, 7.3])
+def test_a_sender_whose_clock_slips_is_read_as_paused(fd, six, pause_s):
+    """A real-time sender that waits for its solver and lets its clock slip (``epg sensor``): counters and
+    indices go on where they stopped after a silence of ``pause_s``, longer than a turn of the index takes to come
+    back with the counter (1024 blocks: 1.6 s of FD blocks, 0.3 s of classic ones at 10 kHz). Read as lost whole
+    turns of the index at the stream's pace, the 0.87 s slip of a live ``epg demo`` (its pace 20 kHz at --speed 2)
+    refused two windows for 17408 "missing" samples and put every later window 1.7 s late against the scenario's
+    clock. A loss leaves counter and index both going on only when it is a multiple of 1024 blocks, so this is a
+    pause: every window kept with exactly its samples."""
+    data = signals(6.0)
+    messages = frames(data, fd=fd, six=six)
+    for m in messages:
+        m.timestamp += pause_s if m.timestamp >= 2.3 else 0.0
+    ing, results, kept = _run(messages)
+    assert not ing.stats.events.get("gaps") and all(r["prediction"] is not None for r in results), results
+    assert ing.stats.events["pauses"] == (6 if six else 1)  # one a channel
+    assert len(_exact(results, kept, data)) == len(results) == (10 if fd else 11)
