@@ -264,8 +264,11 @@ class ScenarioSender:
         waited = False
         while not self.stop_event.is_set():
             self._collect(truths, timeout_s=0)
+            asked = time.monotonic()
             try:
                 item = chunks.get_nowait()
+                # a chunk the solver is still writing into the pipe blocks the read: waited on it too
+                waited = waited or time.monotonic() - asked > SLIP_S
             except queue.Empty:
                 waited = True  # the solver is behind: this chunk's frames may be late through no fault of ours
                 try:
