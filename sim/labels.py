@@ -1,11 +1,11 @@
 """Ground-truth regime labels of simulated gear runs: section points, the section-map exponent, the labeller.
 
 The section is the sun mesh phase Z_s θ_s = 2πk (one point per mesh cycle, angle based, so it stays right when
-the speed fluctuates). The exponent is decision 11's section-map exponent: a twin trajectory, each of the two
-sampled at its own crossing of the section, separated in the angle-free state (everything but θ_s, scaled by
-the solver's characteristic scales), renormalised every return (Benettin). Periodic orbits then read negative,
-quasi-periodic ≈ 0 and chaos > 0 per mesh cycle — unlike a flow exponent, which reads 0 on any limit cycle of
-this autonomous system.
+the speed fluctuates). The exponent is decision 11's section-map exponent: by default a tangent vector carried by
+the labelling run itself (:mod:`sim.tangent`); or a twin trajectory, each of the two sampled at its own crossing
+of the section, separated in the angle-free state (everything but θ_s, scaled by the solver's characteristic
+scales), renormalised every return (Benettin). Periodic orbits then read negative, quasi-periodic ≈ 0 and chaos
+> 0 per mesh cycle — unlike a flow exponent, which reads 0 on any limit cycle of this autonomous system.
 """
 
 from __future__ import annotations
@@ -54,10 +54,10 @@ class LabelOptions:
     1e-10); on a chaotic point (20 A) +0.384 … +0.387 for 1e-5 … 1e-3 at rtol 1e-10 — linear, and noise-free
     (``python3 bench/lyapunov_separation.py``, which gives the whole grid).
 
-    ``lyapunov_method`` "tangent" carries the tangent on the labelling run itself, at the run's
-    tolerance, over ``lyapunov_returns`` returns of the record after 5 % more that align it (:mod:`sim.tangent`);
-    "twin" (the default, until the tangent's last-half disagreement on a slowly contracting period-2 orbit is
-    understood: tests/sim/test_tangent.py) runs the twin trajectories above from the record's last section state
+    ``lyapunov_method`` "tangent" (the default) carries the tangent on the labelling run itself, at the run's
+    tolerance, over ``lyapunov_returns`` returns of the record after 5 % more that align it (:mod:`sim.tangent`):
+    on the period-2 test point it approaches the orbit's exact Floquet exponent faster than the twins
+    (tests/sim/test_tangent.py). "twin" runs the twin trajectories above from the record's last section state
     (``perturbation``, ``lyapunov_rtol``).
     """
 
@@ -69,7 +69,7 @@ class LabelOptions:
     lyapunov_rtol: float = 1e-10
     tolerance_bc: float = 1e-3
     max_extensions: int = 2
-    lyapunov_method: str = "twin"
+    lyapunov_method: str = "tangent"
 
     def __post_init__(self) -> None:
         if self.transient_s < 0 or self.transient_mesh_periods < 0:

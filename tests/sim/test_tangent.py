@@ -110,9 +110,9 @@ def test_gear_period_2_exponents_approach_its_floquet_multiplier():
     """The period-2 point (ζ 0.15, wear 15 µm) against its exact answer, ln|μ₁| / 2 of the 2-return map's
     Floquet multipliers (Newton + central differences, :func:`sim.tangent.section_map_multipliers`).
 
-    Measured at 4ca8616 (bench/tangent_floquet.py): multipliers 0.111 ± 0.979i (|μ| 0.9848) and −0.918 ± 0.327i
-    (|μ| 0.9743), so λ₁ = −0.00765 per mesh cycle; the tangent over 300 / 1000 / 2000 returns −0.0134 / −0.0082 /
-    −0.0076, the twins +0.0000 / −0.0055 / −0.0065. The second pair's modulus is within 1 % of the first's, so an
+    Measured (python bench/tangent_floquet.py): multipliers 0.114 ± 0.978i (|μ| 0.9848) and −0.922 ± 0.326i
+    (|μ| 0.9779), so λ₁ = −0.00766 per mesh cycle; the tangent over 300 / 1000 / 2000 returns −0.0133 / −0.0082 /
+    −0.0075, the twins +0.0001 / −0.0056 / −0.0065. The second pair's modulus is within 0.7 % of the first's, so an
     estimate's vector turns to the leading direction only over hundreds of returns: the 300-return comparison of
     the two methods this test used to make (tangent −0.0156 against twins −0.0052 over the last half) compared two
     unconverged estimates; the tangent approaches λ₁ faster."""
