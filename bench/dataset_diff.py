@@ -13,13 +13,16 @@ from pathlib import Path
 
 import pandas as pd
 
-KNOBS = ["current_a", "voltage_v", "temperature_rise_c", "wear_um", "damping_ratio"]
+from sim.dataset import open_dataset
+from sim.params import KNOBS
+
+FIELDS = [field for field, *_ in KNOBS.values()]
 
 
 def points(folder: Path) -> pd.DataFrame:
     """One row a point (its first window's labels), keyed by the rounded knob values."""
-    m = pd.read_parquet(folder / "manifest.parquet").drop_duplicates("point_id")
-    m["key"] = [" | ".join(f"{v:g}" for v in row) for row in zip(*(m[k].round(9) for k in KNOBS), strict=True)]
+    m = open_dataset(folder).manifest.drop_duplicates("point_id")
+    m["key"] = [" | ".join(f"{v:g}" for v in row) for row in zip(*(m[k].round(9) for k in FIELDS), strict=True)]
     return m.set_index("key")
 
 

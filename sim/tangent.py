@@ -90,11 +90,11 @@ def section_map_multipliers(model: Model, y_section: np.ndarray, period: int, *,
     (``steps_per_mesh`` a mesh cycle): under error control the step sequence itself changes with the
     perturbation, and that noise over ``fd_step`` moved λ₁ by 1e-3 between steps of 1e-5 and 1e-6. At the
     period-2 test point λ₁ reads −0.007662 / −0.007665 at steps 1e-6 / 1e-7, within 3e-5 at 400, 800 and 1600
-    steps a mesh cycle (1e-5 straddles the dead zone's kinks: −0.0067). The
-    leading exponent per mesh cycle is then ln|μ₁| / n. Why it is needed: a slowly contracting orbit with
-    complex pairs of nearly equal modulus (the period-2 test point: |μ| 0.985 and 0.974) turns an estimate's
-    vector towards the leading direction only over hundreds of returns, so two estimates can differ without
-    either being wrong; this is what both should approach."""
+    steps a mesh cycle (1e-5 straddles the dead zone's kinks: −0.0067). The leading exponent per mesh cycle is
+    then ln|μ₁| / n. Why it is needed: a slowly contracting orbit with complex pairs of nearly equal modulus (the
+    period-2 test point: |μ| 0.9848 and 0.9779) turns an estimate's vector towards the leading direction only
+    over hundreds of returns, so two estimates can differ without either being wrong; this is what both should
+    approach."""
     ix = model.index
     scale = state_scales(model)
     keep = np.ones(y_section.size, dtype=bool)
