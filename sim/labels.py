@@ -25,6 +25,7 @@ from sim.regimes import (
     detect_period,
     impact_state,
     lyapunov_from_log_stretch,
+    with_exponent,
 )
 from sim.simulate import (
     Model,
@@ -285,7 +286,7 @@ def label_run(
                                    perturbation=options.perturbation, rtol=options.lyapunov_rtol,
                                    max_step_per_mesh=solver.max_step_per_mesh, seed=seed)
     if options.lyapunov_returns:
-        regime = classify_sequence(pts, tol=options.tolerance_bc, observable=columns, lle=lle, seed=seed)
+        regime = with_exponent(regime, lle)
     # A clearance closed by heat (b = 0) has no gap to cross: any separation is then a back contact.
     state = impact_state(result.deflection_sp_m[:, planet], max(result.model.system.b_sp, ZERO_GAP_M))
     timings = {"simulate": t1 - t0, "lyapunov": time.perf_counter() - t1,

@@ -7,7 +7,7 @@ checked against IAAFT surrogates; the Gottwald-Melbourne 0-1 test (correlation m
 Grassberger-Procaccia correlation dimension and spectral lines for tori.
 """
 
-from ._classify import classify_flow, classify_map, classify_sequence, witness_k
+from ._classify import classify_flow, classify_map, classify_sequence, with_exponent, witness_k
 from ._divergence import sequence_exponent
 from ._flow import Section, SectionReturns, section_returns
 from ._lyapunov import lyapunov_from_log_stretch
@@ -76,6 +76,7 @@ __all__ = [
     "section_returns",
     "sequence_exponent",
     "spectral_evidence",
+    "with_exponent",
     "witness_k",
     "zero_one_test",
 ]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -118,6 +119,14 @@ def _decide(
                          *not_chaos)
 
 
+def _with_tolerance_reason(reasons: tuple[str, ...], tol_source: str, tol: float,
+                           period: int | None) -> tuple[str, ...]:
+    """The reasons, led by where the tolerance came from when the points' noise set it."""
+    if tol_source != "noise":
+        return reasons
+    return (f"tolerance {tol:.3g} from the noise of the points (period {period} plus noise)", *reasons)
+
+
 def classify_sequence(
     points: np.ndarray,
     *,
@@ -173,8 +182,6 @@ def classify_sequence(
     regime, reasons = _decide(
         period, verdict, k, dim, line_fraction < thresholds.line_fraction_max, lle, thresholds, check, from_points
     )
-    if tol_source == "noise":
-        reasons = (f"tolerance {tol:.3g} from the noise of the points (period {period} plus noise)", *reasons)
     return RegimeResult(
         regime=regime,
         period=period,
@@ -191,12 +198,30 @@ def classify_sequence(
         lle=lle,
         lle_flow=lle_flow,
         mean_return_time=mean_return_time,
-        reasons=reasons,
+        reasons=_with_tolerance_reason(reasons, tol_source, tol, period),
         tol_source=tol_source,
         lle_source=lle_source,
         surrogate_check=check,
         k_01_observable=witness,
     )
+
+
+def with_exponent(result: RegimeResult, lle: LyapunovEstimate, *,
+                  thresholds: Thresholds = DEFAULT_THRESHOLDS) -> RegimeResult:
+    """A points-only label (``classify_sequence(..., estimate_lle=False)``, these ``thresholds``) decided again with
+    an exponent: the same result as ``classify_sequence(points, ..., lle=lle)``, without computing the points'
+    evidence twice. None of it (period, blocks, 0-1 tests, dimension, spectrum) depends on the exponent, and it is
+    most of a label's cost: the labeller, which must see the points before it knows the record is stationary
+    (``sim.labels.label_run``), otherwise paid the 0-1 tests on every column a second time."""
+    if result.lle is not None or result.surrogate_check is not None:
+        raise ValueError("with_exponent needs a points-only result (classify_sequence with estimate_lle=False)")
+    if lle.unit == "time":
+        raise ValueError("lle must be per iteration or per section return (the thresholds are); got per time")
+    broadband = result.spectral_line_fraction < thresholds.line_fraction_max
+    regime, reasons = _decide(result.period, result.block_verdict, result.k_01, result.correlation_dimension,
+                              broadband, lle, thresholds)
+    return dataclasses.replace(result, regime=regime, lle=lle, lle_source="given",
+                               reasons=_with_tolerance_reason(reasons, result.tol_source, result.tol, result.period))
 
 
 def classify_map(

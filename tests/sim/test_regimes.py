@@ -15,6 +15,7 @@ from sim.regimes import (
     classify_sequence,
     impact_state,
     lyapunov_from_log_stretch,
+    with_exponent,
     zero_one_test,
 )
 
@@ -228,6 +229,42 @@ def test_external_exponent_drives_the_rule() -> None:
     assert classify_sequence(points, lle=positive).regime == "chaotic"
     zero = lyapunov_from_log_stretch(np.full(2000, 0.0), unit="return")
     assert classify_sequence(points, lle=zero).regime == "uncertain"  # K ~ 1 contradicts lambda = 0
+
+
+def _circle_points(n: int) -> np.ndarray:
+    theta = np.mod(0.1 + GOLDEN * np.arange(n), 1.0)
+    return np.c_[np.cos(2 * np.pi * theta), np.sin(2 * np.pi * theta)]
+
+
+@pytest.mark.parametrize("case", ["henon", "circle", "period_4_noisy", "drift"])
+@pytest.mark.parametrize("lle_value", [0.42, 0.0, -0.05])
+def test_with_exponent_is_classify_sequence_with_that_exponent(case: str, lle_value: float) -> None:
+    # The labeller decides once from the points (is the record stationary?) and again with the exponent; the
+    # second decision reuses the first's evidence and must be the full classification's, field for field.
+    rng = np.random.default_rng(3)
+    if case == "henon":
+        points, tol = orbit(henon, [0.1, 0.1], 1000, 2000), None
+    elif case == "circle":
+        points, tol = _circle_points(2000), None
+    elif case == "period_4_noisy":
+        cycle = np.array([[0.0, 1.0], [1.0, 0.0], [0.0, -1.0], [-1.0, 0.0]])
+        points, tol = np.tile(cycle, (500, 1)) + 1e-4 * rng.standard_normal((2000, 2)), None
+    else:
+        points, tol = np.c_[np.linspace(0.0, 1.0, 2000), np.zeros(2000)], 1e-3
+    lle = lyapunov_from_log_stretch(np.full(2000, lle_value) + 1e-3 * rng.standard_normal(2000), unit="return")
+    full = classify_sequence(points, tol=tol, observable=[0, 1], lle=lle)
+    again = with_exponent(classify_sequence(points, tol=tol, observable=[0, 1], estimate_lle=False), lle)
+    assert again.to_dict() == full.to_dict()
+
+
+def test_with_exponent_refuses_a_result_that_has_one() -> None:
+    points = orbit(henon, [0.1, 0.1], 1000, 2000)
+    lle = lyapunov_from_log_stretch(np.full(2000, 0.42), unit="return")
+    with pytest.raises(ValueError, match="points-only"):
+        with_exponent(classify_sequence(points, lle=lle), lle)
+    with pytest.raises(ValueError, match="per time"):
+        with_exponent(classify_sequence(points, estimate_lle=False),
+                      lyapunov_from_log_stretch(np.full(100, 0.4), 0.5, unit="time"))
 
 
 def test_lyapunov_bookkeeping() -> None:
