@@ -261,7 +261,8 @@ def _summary(reports: list, senders: list, results: list[dict], counters: str) -
                 f"agreement with the simulator's labels {agreement}; {t['transient']} transient windows apart")
         if e is not None:
             line += (f"; epg evaluate at {e['snr']}: {100 * e['accuracy_covered']:.1f} % − 2 × "
-                     f"{100 * e['accuracy_fold_std']:.1f} % = bound {100 * e['bound']:.1f} %"
+                     f"{100 * e['bound_std']:.1f} % (folds {100 * e['accuracy_fold_std']:.1f} %, "
+                     f"{e['windows']} windows {100 * e['windows_std']:.1f} %) = bound {100 * e['bound']:.1f} %"
                      + ("" if "holds" not in e else (" (holds)" if e["holds"] else " (does NOT hold)")))
         lines.append(line)
     return lines

@@ -158,8 +158,8 @@ def _evaluate_line(a: AssetReport) -> str:
     holds = "" if "holds" not in e else (" — <b>holds</b>" if e["holds"] else " — <b>does not hold</b>")
     return (f"{html.escape(a.asset_id)}: agreement on {t['covered']} steady covered windows {_pct(t['agreement'])}; "
             f"<code>epg evaluate</code> at {html.escape(e['snr'])}: {_pct(e['accuracy_covered'])} on covered "
-            f"windows, fold standard deviation {_pct(e['accuracy_fold_std'])}, bound (minus two) "
-            f"{_pct(e['bound'])}{holds}")
+            f"windows, fold standard deviation {_pct(e['accuracy_fold_std'])}, the {t['covered']} windows' binomial "
+            f"{_pct(e['windows_std'])}, bound (minus two of both) {_pct(e['bound'])}{holds}")
 
 
 STYLE = ("body{font-family:system-ui,sans-serif;max-width:1150px;margin:2em auto;color:#222}"

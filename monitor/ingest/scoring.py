@@ -8,7 +8,12 @@ lie wholly where the stretch's label holds (from the labeller's ``holds_from_s``
 end unless a check along the stream disagreed: :func:`sim.scenario.confirmed`) are the
 steady ones — covered (classified, not ``unknown``) and agreeing — and the rest, inside a transient or across a
 stretch boundary, are scored apart; beside them, ``epg evaluate``'s accuracy on covered windows at the sensor's
-SNR and its bound (that accuracy minus two fold standard deviations, from its per-fold confusion matrices)."""
+SNR and its bound: that accuracy less two standard deviations of the agreement a stream of as many covered windows
+would show if its windows were classified that well — the folds' spread (from evaluate's per-fold confusion
+matrices) and the stream's own binomial spread sqrt(a (1 − a) / n) together. (A bound from the folds alone fails an
+honest stream by chance: at the shipped model's 70 dB figure, 0.978 with fold std 0.017, it is 0.944, which 25
+windows classified at exactly 0.978 miss with probability 0.10 — they agree 23 times or fewer.) Windows that
+overlap are not independent, so the binomial term is the smallest the stream's spread can be."""
 
 from __future__ import annotations
 
@@ -39,9 +44,10 @@ def read_timeline(path: Path) -> dict:
     return timeline
 
 
-def evaluation_figure(path: Path | None, snr_db: float | None) -> dict | None:
+def evaluation_figure(path: Path | None, snr_db: float | None, covered: int | None = None) -> dict | None:
     """``epg evaluate``'s classifier accuracy on covered windows at ``snr_db`` (None: clean), its fold standard
-    deviation and the bound; None when the file or that SNR is missing."""
+    deviation and the bound for a stream of ``covered`` covered windows (None: the folds' spread alone); None
+    when the file or that SNR is missing."""
     path = DEFAULT_EVALUATION if path is None else Path(path)
     try:
         ev = json.loads(path.read_text(encoding="utf-8"))
@@ -56,8 +62,11 @@ def evaluation_figure(path: Path | None, snr_db: float | None) -> dict | None:
         m = np.asarray(cm, dtype=float)[:, :-1]  # the last column is "unknown": not covered
         per_fold.append(np.trace(m) / m.sum() if m.sum() else np.nan)
     std = float(np.nanstd(per_fold))
-    return {"evaluation": str(path), "snr": key, "accuracy_covered": c["accuracy_covered"],
-            "accuracy_fold_std": std, "bound": c["accuracy_covered"] - 2 * std, "coverage": c["coverage"]}
+    acc = c["accuracy_covered"]
+    windows_std = math.sqrt(acc * (1 - acc) / covered) if covered else 0.0
+    return {"evaluation": str(path), "snr": key, "accuracy_covered": acc, "accuracy_fold_std": std,
+            "windows": covered, "windows_std": windows_std, "bound_std": math.hypot(std, windows_std),
+            "bound": acc - 2 * math.hypot(std, windows_std), "coverage": c["coverage"]}
 
 
 def window_start_s(result: dict, lead_in_s: float = 0.0) -> float:
@@ -117,7 +126,7 @@ def score(results: list[dict], timeline: dict, window_s: float, evaluation: Path
     total["transient_agreement"] = (total["transient_agree"] / total["transient_covered"]
                                     if total["transient_covered"] else None)
     snr = timeline.get("sensor", {}).get("current_snr_db")
-    figure = evaluation_figure(evaluation, snr)
+    figure = evaluation_figure(evaluation, snr, total["covered"])
     if figure is not None and total["agreement"] is not None:
         figure["holds"] = total["agreement"] >= figure["bound"]
     return {"stretches": out, "total": total, "outside": outside, "snr_db": snr, "evaluate": figure}
@@ -149,7 +158,8 @@ def lines(s: dict) -> list[str]:
     else:
         verdict = "" if "holds" not in e else (" — holds" if e["holds"] else " — does NOT hold")
         out.append(f"epg evaluate at {e['snr']}: accuracy on covered windows {e['accuracy_covered']:.3f} "
-                   f"(fold std {e['accuracy_fold_std']:.3f}; bound {e['bound']:.3f}){verdict}")
+                   f"(fold std {e['accuracy_fold_std']:.3f}, {e['windows'] or 0} windows' std "
+                   f"{e['windows_std']:.3f}; bound {e['bound']:.3f}){verdict}")
     return out
 
 

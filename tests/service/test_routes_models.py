@@ -8,11 +8,15 @@ import pytest
 from fastapi.testclient import TestClient
 from model_variants import pickled, untrusted, variant
 
+from monitor.model_card import read_card
+from monitor.models import DEFAULT_MODEL
 from monitor.store import db
 from service.app import create_app
 from service.settings import Settings
 
 KEY = {"X-API-Key": "registry"}
+#: The shipped model's version (its hash's first 12 digits): the active model of a fresh store.
+SHIPPED_VERSION = read_card(DEFAULT_MODEL.with_suffix(".card.json"))["model_hash"][:12]
 
 
 @pytest.fixture(scope="module")
@@ -164,7 +168,7 @@ def test_an_if_better_job_on_the_active_models_windows_is_queued(app_client):
     ({"dataset": SMALL, "train": {}, "activate": "if_better"}, ["body"], "if_better needs a score spec"),
     ({}, ["body"], "give a dataset spec, a training spec or both"),
     ({"dataset": SMALL, "train": {}, "score": {}, "activate": "if_better"}, ["body", "dataset"],
-     "the active model fb381e2298a7 takes 1 s at 10000 Hz"),
+     f"the active model {SHIPPED_VERSION} takes 1 s at 10000 Hz"),
     ({"dataset": SMALL, "train": {}, "score": {"dataset_id": "nope"}}, ["body", "score", "dataset_id"],
      "no dataset 'nope'"),
 ])
