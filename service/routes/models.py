@@ -26,7 +26,7 @@ from service.schemas import NativeError
 router = APIRouter(prefix="/v1/models", tags=["models"])
 
 ModelId = Annotated[str, Path(description="the model's id: its version, 12 hex digits of its canonical hash",
-                              examples=["fb381e2298a7"], max_length=64)]
+                              examples=["03bdbbd45f4b"], max_length=64)]
 _ERRORS = {404: {"model": NativeError, "description": "no such model"},
            409: {"model": NativeError, "description": "the registry's state forbids it (the reason)"}}
 _ADMIN = {401: {"model": NativeError, "description": "no X-API-Key header"},
