@@ -61,17 +61,23 @@ def test_epg_classify_prints_the_features_beyond():
 
 
 def test_the_shipped_card_a_window_inside_and_the_same_window_noisier_than_training_outside():
-    """The shipped card's ranges (of the regenerated default dataset: docs/notes/advice2.md) hold every feature; a
-    committed window of the paper's baseline at 50 dB (a training level) is inside; at 40 dB — under what the model
-    was trained on, over the quality gate's limit — its noise floors and lines lie beyond, and the answer names them."""
+    """The shipped card's ranges (of the default dataset's training windows) hold every feature; a committed window
+    at 50 dB (a training level) has its noise floors inside, and at most one of the 49 features past a 0.5–99.5 %
+    range's edge (each range leaves 1 % of the training windows out: with the card of 03bdbbd45f4b, noise seed 1
+    puts octave_125hz_margin_db 0.03 dB under its range, seeds 2 and 4 put nothing outside); at 40 dB — under what
+    the model was trained on, over the quality gate's limit — its noise floors and lines lie beyond, and the
+    answer names them."""
     served = load_served(DEFAULT_MODEL)
     ranges = served.card[CARD_KEY]
     assert list(ranges["ranges"]) == served.card["features"] and ranges["percentiles"] == [0.5, 99.5]
     window = committed_windows(served.asset)["damping_0.16_wear_15um"]
-    assert answer(served, with_noise(window, 50.0, seed=1), 0.0)["outside_training_range"] == {}
+    floors = {"floor_noise_db", "floor_mesh_db", "envelope_noise_db"}
+    for seed in (1, 2):
+        trained = answer(served, with_noise(window, 50.0, seed=seed), 0.0)["outside_training_range"]
+        assert len(trained) <= 1 and not floors & set(trained), (seed, trained)
     noisy = answer(served, with_noise(window, 40.0, seed=1), 0.0)
     assert noisy["status"] == "classified"
     beyond = noisy["outside_training_range"]
-    assert {"floor_noise_db", "floor_mesh_db", "envelope_noise_db"} <= set(beyond)
+    assert floors <= set(beyond) and len(beyond) > 5
     value, low, high = beyond["floor_noise_db"]
     assert value > high and [low, high] == ranges["ranges"]["floor_noise_db"]
