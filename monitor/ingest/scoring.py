@@ -64,9 +64,10 @@ def evaluation_figure(path: Path | None, snr_db: float | None, covered: int | No
     std = float(np.nanstd(per_fold))
     acc = c["accuracy_covered"]
     windows_std = math.sqrt(acc * (1 - acc) / covered) if covered else 0.0
+    bound_std = math.hypot(std, windows_std)
     return {"evaluation": str(path), "snr": key, "accuracy_covered": acc, "accuracy_fold_std": std,
-            "windows": covered, "windows_std": windows_std, "bound_std": math.hypot(std, windows_std),
-            "bound": acc - 2 * math.hypot(std, windows_std), "coverage": c["coverage"]}
+            "windows": covered, "windows_std": windows_std, "bound_std": bound_std, "bound": acc - 2 * bound_std,
+            "coverage": c["coverage"]}
 
 
 def window_start_s(result: dict, lead_in_s: float = 0.0) -> float:

@@ -119,6 +119,12 @@ def _decide(
                          *not_chaos)
 
 
+def _check_per_return(lle: LyapunovEstimate) -> None:
+    """The decision's thresholds are per iteration or per section return: an exponent per unit time is refused."""
+    if lle.unit == "time":
+        raise ValueError("lle must be per iteration or per section return (the thresholds are); got per time")
+
+
 def _with_tolerance_reason(reasons: tuple[str, ...], tol_source: str, tol: float,
                            period: int | None) -> tuple[str, ...]:
     """The reasons, led by where the tolerance came from when the points' noise set it."""
@@ -155,8 +161,8 @@ def classify_sequence(
     columns = (observable,) if isinstance(observable, (int, np.integer)) else tuple(observable)
     if not columns or not all(isinstance(c, (int, np.integer)) and 0 <= c < p.shape[1] for c in columns):
         raise ValueError(f"observable index {observable} out of range for {p.shape[1]} components")
-    if lle is not None and lle.unit == "time":
-        raise ValueError("lle must be per iteration or per section return (the thresholds are); got per time")
+    if lle is not None:
+        _check_per_return(lle)
     tol_source = "given" if tol is not None else "default"
     tol = default_tol(p) if tol is None else float(tol)
     if not tol > 0:
@@ -215,8 +221,7 @@ def with_exponent(result: RegimeResult, lle: LyapunovEstimate, *,
     (``sim.labels.label_run``), otherwise paid the 0-1 tests on every column a second time."""
     if result.lle is not None or result.surrogate_check is not None:
         raise ValueError("with_exponent needs a points-only result (classify_sequence with estimate_lle=False)")
-    if lle.unit == "time":
-        raise ValueError("lle must be per iteration or per section return (the thresholds are); got per time")
+    _check_per_return(lle)
     broadband = result.spectral_line_fraction < thresholds.line_fraction_max
     regime, reasons = _decide(result.period, result.block_verdict, result.k_01, result.correlation_dimension,
                               broadband, lle, thresholds)

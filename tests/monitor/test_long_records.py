@@ -61,7 +61,6 @@ def test_a_one_second_window_answers_bit_for_bit_as_before(shipped):
         assert got[name]["period_classifier"] == {"n": int(n), "probability": float(prob)}, name
 
 
-
 def _sideband_record(asset: Asset, duration_s: float, line_db: float, snr_db: float, seed: int) -> Window:
     """Phase a alone: the supply fundamental, one line at f_s + f_mesh ``line_db`` re it, white noise at
     ``snr_db`` over 0 … fs/2; the speed given (so f_mesh is known exactly)."""

@@ -10,13 +10,14 @@ from model_variants import pickled, untrusted, variant
 
 from monitor.model_card import read_card
 from monitor.models import DEFAULT_MODEL
+from monitor.serving import card_version
 from monitor.store import db
 from service.app import create_app
 from service.settings import Settings
 
 KEY = {"X-API-Key": "registry"}
 #: The shipped model's version (its hash's first 12 digits): the active model of a fresh store.
-SHIPPED_VERSION = read_card(DEFAULT_MODEL.with_suffix(".card.json"))["model_hash"][:12]
+SHIPPED_VERSION = card_version(read_card(DEFAULT_MODEL.with_suffix(".card.json")))
 
 
 @pytest.fixture(scope="module")
