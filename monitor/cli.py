@@ -137,11 +137,11 @@ def _feature_ranges(args: argparse.Namespace) -> int:
     return 0
 
 
-def _labelled(path: Path):
+def _labelled(path: Path, record_s: float | None = None):
     from monitor.training import labelled_from_dataset
 
     try:
-        return labelled_from_dataset(path)
+        return labelled_from_dataset(path, record_s)
     except (ValueError, OSError) as exc:
         raise ParameterError(f"--dataset {path}: {exc}") from None
 
@@ -224,21 +224,18 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _scored_records(args: argparse.Namespace, card: dict | None):
-    """The dataset's trainable windows, cut to ``--record-s`` if given. With the ``card`` of the fitted model that
-    will score them as it is: at its sample rate, and at least its window length (a longer record is what the
-    feature step averages over; a shorter one it was never trained on); ParameterError (exit 2) otherwise."""
-    from monitor.training import first_seconds
-
-    data = _labelled(args.dataset)
+    """The dataset's trainable windows, each read as its first ``--record-s`` if given. With the ``card`` of the
+    fitted model that will score them as it is: at its sample rate, and at least its window length (a longer
+    record is what the feature step averages over; a shorter one it was never trained on); ParameterError (exit 2)
+    otherwise."""
+    data = _labelled(args.dataset, args.record_s)
+    if not data.windows:
+        raise ParameterError(f"--dataset {args.dataset}: no trainable windows")
     w = data.windows[0]
-    record_s = w.duration_s if args.record_s is None else args.record_s
-    if not 0 < record_s <= w.duration_s or (card is not None and (
-            w.fs_hz != card["sample_rate_hz"] or record_s < card["window_s"])):
-        takes = "" if card is None else (f"; the model takes {card['window_s']:g} s at {card['sample_rate_hz']:g} Hz "
-                                         "(or a longer record)")
-        raise ParameterError(f"--dataset {args.dataset}: windows of {w.duration_s:g} s at {w.fs_hz:g} Hz, records "
-                             f"of {record_s:g} s asked (up to the windows' length){takes}")
-    return data if record_s == w.duration_s else first_seconds(data, record_s)
+    if card is not None and (w.fs_hz != card["sample_rate_hz"] or w.duration_s < card["window_s"]):
+        raise ParameterError(f"--dataset {args.dataset}: records of {w.duration_s:g} s at {w.fs_hz:g} Hz; the model "
+                             f"takes {card['window_s']:g} s at {card['sample_rate_hz']:g} Hz (or a longer record)")
+    return data
 
 
 def _add_score(sub) -> None:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 from collections import Counter
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -28,8 +29,16 @@ from sklearn.pipeline import Pipeline
 
 from monitor.analysis import current_spectrum, window_rows
 from monitor.baselines import VisualRule, peak_levels, zero_one_labels
-from monitor.classifier import CLASSES, UNKNOWN, classifier_step, feature_step, reported_period, split_targets
-from monitor.features import CurrentFeatures, line_names
+from monitor.classifier import (
+    CLASSES,
+    UNKNOWN,
+    WindowFeatures,
+    classifier_step,
+    feature_step,
+    reported_period,
+    split_targets,
+)
+from monitor.features import line_names
 from monitor.training import (
     NOISE_DRAWS,
     TRAIN_SNR_DB,
@@ -165,14 +174,14 @@ def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[f
     fe = feature_step(model)
     names = list(fe.get_feature_names_out())
     train_set = training_set(data, train_snr_db, seed, noise_draws)
-    X_train = fe.transform(train_set.windows)
+    train_pass = _one_pass(train_set.windows, fe, baselines=True, seed=seed)
+    X_train = train_pass.features
     point_folds = grouped_folds(train_set, n_folds, cells_per_axis, seed)
     fold_of = {p: k for k, (_, test) in enumerate(point_folds) for p in train_set.points[test]}
     k_folds = len(point_folds)
     train_fold = np.array([fold_of[p] for p in train_set.points])
     train_regime = train_set.regimes
-    usable_train = ~np.all(np.isnan(X_train), axis=1)
-    train_peaks = [peak_levels(w, fe) if u else None for w, u in zip(train_set.windows, usable_train, strict=True)]
+    usable_train, train_peaks = train_pass.usable, train_pass.peaks
 
     heads, rules = [], []
     for k in range(k_folds):
@@ -190,10 +199,10 @@ def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[f
     evidence, clean_floor = None, {}
     for snr in eval_snr_db:
         s = training_set(data, [snr], seed, eval_noise_draws)
-        X = fe.transform(s.windows)
+        read = _one_pass(s.windows, fe, baselines=True, seed=seed)
+        X, usable = read.features, read.usable
         regime, period = split_targets(s.targets)
         fold = np.array([fold_of[p] for p in s.points])
-        usable = ~np.all(np.isnan(X), axis=1)
         if snr is None:  # each point's clean chaos floor, for the error list of every SNR
             floor = X[:, names.index("floor_band_db")]
             clean_floor = {p: float(np.median(v)) for p in np.unique(s.points)
@@ -202,18 +211,17 @@ def evaluate(model: Pipeline, data: LabelledWindows, *, train_snr_db: Sequence[f
         proba = np.zeros((len(s), classes.size))
         pred = np.empty(len(s), dtype=object)
         visual = np.empty(len(s), dtype=object)
-        peaks = [peak_levels(w, fe) if u else None for w, u in zip(s.windows, usable, strict=True)]
         reported = np.zeros(len(s), dtype=int)  # the period serving reports (0: none)
         for k in range(k_folds):
             rows = np.flatnonzero(fold == k)
             proba[np.ix_(rows, columns(heads[k].classes_, classes))] = heads[k].predict_proba(X[rows])
             pred[rows] = heads[k].predict(X[rows])
-            visual[rows] = rules[k].predict([peaks[i] for i in rows])
+            visual[rows] = rules[k].predict([read.peaks[i] for i in rows])
             for i in rows[pred[rows] == "periodic"]:
                 reported[i] = reported_period(heads[k], fe, X[i], X[i: i + 1])[0] or 0
-        zero_one, samples = zero_one_labels(s.windows, usable, seed)
+        zero_one, samples = read.zero_one, read.zero_one_samples
         conf, correct = _confidence(proba, classes, regime)
-        floors, segment_floors = _noise_floors(s.windows, fe.current_features)
+        floors, segment_floors = read.line_floor_db, read.floor_floor_db
         report["snr"][_name(snr)] = {
             "windows": len(s), "usable": int(usable.sum()),
             "noise_floor_db_expected": None if snr is None else -snr - 35.0,
@@ -267,13 +275,13 @@ def score(model: Pipeline, data: LabelledWindows, *, eval_snr_db: Sequence[float
     evidence = None
     for snr in eval_snr_db:
         s = training_set(data, [snr], seed, eval_noise_draws)
-        X = fe.transform(s.windows)
+        read = _one_pass(s.windows, fe)
+        X, usable = read.features, read.usable
         regime, period = split_targets(s.targets)
         proba = clf.predict_proba(X)
         pred = clf.labels(proba)
-        usable = ~np.all(np.isnan(X), axis=1)
         conf, correct = _confidence(proba, clf.classes_, regime)
-        line_floor, floor_floor = _noise_floors(s.windows, fe.current_features)
+        line_floor, floor_floor = read.line_floor_db, read.floor_floor_db
         report["snr"][_name(snr)] = {
             "windows": len(s), "usable": int(usable.sum()),
             "noise_floor_db_measured": float(np.nanmedian(line_floor)),
@@ -289,16 +297,48 @@ def score(model: Pipeline, data: LabelledWindows, *, eval_snr_db: Sequence[float
     return report
 
 
-def _noise_floors(windows: list[Window], features: CurrentFeatures) -> tuple[np.ndarray, np.ndarray]:
-    """Per window, the per-bin noise floor its lines are read against (the whole record's transform's) and the one
-    its floors are (a long record's segments'; the same for a window of one segment), dB re the fundamental
-    (:meth:`CurrentFeatures.noise_floors_db`; NaN for a window with non-finite samples)."""
-    floors = np.full((len(windows), 2), np.nan)
+@dataclass(frozen=True)
+class _Pass:
+    """What one pass over a set of windows gives the scores: the feature rows (NaN rows for the refused), per
+    window the per-bin noise floor its lines are read against (the whole record's transform's) and the one its
+    floors are (a long record's segments'; the same for a window of one segment), dB re the fundamental
+    (:meth:`CurrentFeatures.noise_floors_db`; NaN for non-finite samples), and, where asked for, the visual
+    rule's peaks and the 0–1 test's labels and samples of each usable window."""
+
+    features: np.ndarray
+    line_floor_db: np.ndarray
+    floor_floor_db: np.ndarray
+    peaks: list[np.ndarray | None] | None = None
+    zero_one: np.ndarray | None = None
+    zero_one_samples: np.ndarray | None = None
+
+    @property
+    def usable(self) -> np.ndarray:
+        return ~np.all(np.isnan(self.features), axis=1)
+
+
+def _one_pass(windows: Sequence[Window], fe: WindowFeatures, *, baselines: bool = False,
+              seed: int = 0) -> _Pass:
+    """Everything the scores read of ``windows``, each window read once (a noisy copy is made as it is read:
+    :class:`monitor.training.NoisyWindows`); with ``baselines``, the visual rule's peaks and the 0–1 test too
+    (``seed`` its)."""
+    n = len(windows)
+    X = np.empty((n, len(fe.get_feature_names_out())))
+    floors = np.full((n, 2), np.nan)
+    peaks: list[np.ndarray | None] = [None] * n
+    zero_one, samples = np.full(n, UNKNOWN, dtype=object), np.zeros(n, dtype=int)
     for i, w in enumerate(windows):
-        rows = window_rows(w)
+        analysis = fe.analyse(w)
+        X[i] = analysis.features
+        rows = analysis.spectrum.rows if analysis.spectrum is not None else window_rows(w)
         if rows.finite:
-            floors[i] = features.noise_floors_db(w, current_spectrum(w, rows))
-    return floors[:, 0], floors[:, 1]
+            spec = analysis.spectrum if analysis.spectrum is not None else current_spectrum(w, rows)
+            floors[i] = fe.current_features.noise_floors_db(w, spec)
+        if baselines and not np.all(np.isnan(X[i])):
+            peaks[i] = peak_levels(w, fe)
+            labels, counts = zero_one_labels([w], np.ones(1, dtype=bool), seed)
+            zero_one[i], samples[i] = labels[0], counts[0]
+    return _Pass(X, floors[:, 0], floors[:, 1], *((peaks, zero_one, samples) if baselines else ()))
 
 
 def score_markdown(report: dict) -> str:

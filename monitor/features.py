@@ -128,12 +128,10 @@ class CurrentFeatures(WindowTransformerMixin, TransformerMixin, BaseEstimator):
 
     def transform(self, X: Sequence[Window]) -> np.ndarray:
         self._check_params()
-        windows = list(X)
-        for i, w in enumerate(windows):
+        out = np.empty((len(X), len(self.get_feature_names_out())))
+        for i, w in enumerate(X):  # one window at a time: X may make its windows when read
             if not isinstance(w, Window):
                 raise TypeError(f"X[{i}] is a {type(w).__name__}; CurrentFeatures takes monitor.window.Window objects")
-        out = np.empty((len(windows), len(self.get_feature_names_out())))
-        for i, w in enumerate(windows):
             spec = current_spectrum(w, window_rows(w))
             out[i] = self.window_features(w, spec, estimate_speed(w, spec))
         return out

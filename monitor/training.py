@@ -40,12 +40,93 @@ OPERATING_FIELDS = tuple(f.name for f in fields(OperatingPoint) if f.default is 
                          or (isinstance(f.default, int | float) and not isinstance(f.default, bool)))
 
 
+class StoredWindows(Sequence[Window]):
+    """A dataset's windows read from its store when asked for (rows ``rows`` of the manifest, each its first
+    ``n_samples`` if given), never held: the default dataset at 16 s is 13 GB of float32 on disk, twice that as
+    the float64 windows the feature step reads."""
+
+    def __init__(self, ds, rows: np.ndarray, n_samples: int | None = None):
+        self.ds, self.rows, self.n_samples = ds, np.asarray(rows, dtype=int), n_samples
+
+    def __len__(self) -> int:
+        return self.rows.size
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return StoredWindows(self.ds, self.rows[i], self.n_samples)
+        return Window(*self.ds.signals(int(self.rows[i]), self.n_samples), self.ds.asset)
+
+
+class NoisyWindows(Sequence[Window]):
+    """Windows made when read: item i is ``source[index[i]]``, with the sensor model's white noise at
+    ``snr_db[i]`` where that is a number (:func:`with_noise`, seed ``seeds[i]``; NaN: the window as it is). Never
+    held: a training set of 16 s records at two SNRs in three draws each is six times the clean windows' memory
+    (about 20 GB for the default dataset), where the feature step needs one window at a time. Reading an item
+    twice gives the same samples."""
+
+    def __init__(self, source: Sequence[Window], index: np.ndarray, snr_db: np.ndarray,
+                 seeds: Sequence[tuple[int, ...] | None]):
+        index, snr_db = np.asarray(index, dtype=int), np.asarray(snr_db, dtype=float)
+        if not index.size == snr_db.size == len(seeds):
+            raise ValueError(f"{index.size} windows, {snr_db.size} SNRs, {len(seeds)} seeds")
+        self.source, self.index, self.snr_db, self.seeds = source, index, snr_db, list(seeds)
+
+    @classmethod
+    def of(cls, windows: Sequence[Window]) -> NoisyWindows:
+        """``windows`` as they are (a NoisyWindows stays itself)."""
+        if isinstance(windows, NoisyWindows):
+            return windows
+        return cls(windows, np.arange(len(windows)), np.full(len(windows), np.nan), [None] * len(windows))
+
+    def __len__(self) -> int:
+        return self.index.size
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return self.take(np.arange(len(self))[i])
+        w, snr = self.source[int(self.index[i])], self.snr_db[i]
+        return w if np.isnan(snr) else with_noise(w, float(snr), self.seeds[i])
+
+    def take(self, index: np.ndarray) -> NoisyWindows:
+        """The windows at positions ``index``, still made when read."""
+        index = np.asarray(index, dtype=int)
+        return NoisyWindows(self.source, self.index[index], self.snr_db[index], [self.seeds[i] for i in index])
+
+    def with_noise(self, snr_db: float, seeds: Sequence[tuple[int, ...]]) -> NoisyWindows:
+        """These (clean) windows with noise at ``snr_db``, window i seeded by ``seeds[i]``."""
+        if not np.all(np.isnan(self.snr_db)):
+            raise ValueError("noise is added to clean windows only")
+        return NoisyWindows(self.source, self.index, np.full(len(self), float(snr_db)), seeds)
+
+
+def take(windows: Sequence[Window], index: np.ndarray) -> Sequence[Window]:
+    """``windows`` at positions ``index`` (a :class:`NoisyWindows` stays one, nothing read)."""
+    return windows.take(index) if isinstance(windows, NoisyWindows) else [windows[i] for i in index]
+
+
+def chain(parts: Sequence[Sequence[Window]]) -> Sequence[Window]:
+    """Window sequences one after another; a :class:`NoisyWindows` if any part is one. Nothing is read when the
+    parts share one source (the parts of one dataset's :class:`LabelledWindows`) or their sources are lists."""
+    if not any(isinstance(p, NoisyWindows) for p in parts):
+        return [w for p in parts for w in p]
+    lazy = [NoisyWindows.of(p) for p in parts]
+    sources = list({id(p.source): p.source for p in lazy}.values())
+    if len(sources) == 1:
+        source, offsets = sources[0], [0] * len(lazy)
+    else:  # several sources: one list of their windows (references for list sources)
+        source = [w for s in sources for w in s]
+        start = dict(zip(map(id, sources), np.cumsum([0, *map(len, sources)]).tolist(), strict=False))
+        offsets = [start[id(p.source)] for p in lazy]
+    return NoisyWindows(source, np.concatenate([p.index + o for p, o in zip(lazy, offsets, strict=True)]),
+                        np.concatenate([p.snr_db for p in lazy]), [x for p in lazy for x in p.seeds])
+
+
 @dataclass(frozen=True)
 class LabelledWindows:
     """Windows with their targets (:func:`monitor.classifier.target`), operating-point ids, SNR (NaN clean),
     and the operating point of each (field → array) for the cells."""
 
-    windows: list[Window]
+    windows: Sequence[Window]
     targets: np.ndarray
     points: np.ndarray
     snr_db: np.ndarray
@@ -61,14 +142,15 @@ class LabelledWindows:
 
     def subset(self, index: np.ndarray) -> LabelledWindows:
         index = np.asarray(index, dtype=int)
-        return LabelledWindows([self.windows[i] for i in index], self.targets[index], self.points[index],
+        return LabelledWindows(take(self.windows, index), self.targets[index], self.points[index],
                                self.snr_db[index], {k: v[index] for k, v in self.operating.items()},
                                self.source_hash)
 
     def at_snr(self, snr_db: float | None, seed: int = 0, draw: int = 0) -> LabelledWindows:
         """The windows at ``snr_db`` (None: clean): the dataset's own where it has any, else its clean windows
         with the sensor model's white noise at that SNR on current and voltage (seeded per window). ``draw`` ≥ 1:
-        another noise realisation of the clean windows (seeded by the draw too), never the dataset's own."""
+        another noise realisation of the clean windows (seeded by the draw too), never the dataset's own. The
+        noisy copies are :class:`NoisyWindows`: made when read."""
         if snr_db is None:
             return self.subset(np.flatnonzero(np.isnan(self.snr_db)))
         own = np.flatnonzero(np.isclose(self.snr_db, snr_db))
@@ -76,23 +158,10 @@ class LabelledWindows:
             return self.subset(own)
         clean = self.subset(np.flatnonzero(np.isnan(self.snr_db)))
         extra = (draw,) if draw else ()
-        noisy = [with_noise(w, snr_db, seed=(seed, i, int(round(snr_db * 1000)), *extra))
-                 for i, w in enumerate(clean.windows)]
+        noisy = NoisyWindows.of(clean.windows).with_noise(
+            snr_db, [(seed, i, int(round(snr_db * 1000)), *extra) for i in range(len(clean))])
         return LabelledWindows(noisy, clean.targets, clean.points, np.full(len(clean), float(snr_db)),
                                clean.operating, clean.source_hash)
-
-
-def first_seconds(data: LabelledWindows, record_s: float) -> LabelledWindows:
-    """Every window cut to its first ``record_s`` (current, voltage): the same operating points' shorter records,
-    what a monitor that listened for ``record_s`` would have. ValueError for a window shorter than that."""
-    windows = []
-    for w in data.windows:
-        n = int(round(record_s * w.fs_hz))
-        if not 2 <= n <= w.n_samples:
-            raise ValueError(f"a {record_s:g} s record: the windows are {w.duration_s:g} s long at {w.fs_hz:g} Hz")
-        windows.append(Window(w.current_a[:n], None if w.voltage_v is None else w.voltage_v[:n], w.fs_hz, w.asset,
-                              w.speed_rpm))
-    return LabelledWindows(windows, data.targets, data.points, data.snr_db, data.operating, data.source_hash)
 
 
 def with_noise(window: Window, snr_db: float, seed: Sequence[int] | int) -> Window:
@@ -154,7 +223,7 @@ def training_set(data: LabelledWindows, snr_levels: Sequence[float | None], seed
     if noise_draws < 1:
         raise ValueError(f"noise_draws must be >= 1, got {noise_draws}")
     parts = [data.at_snr(s, seed, d) for s in snr_levels for d in range(1 if s is None else noise_draws)]
-    return LabelledWindows([w for p in parts for w in p.windows], np.concatenate([p.targets for p in parts]),
+    return LabelledWindows(chain([p.windows for p in parts]), np.concatenate([p.targets for p in parts]),
                            np.concatenate([p.points for p in parts]), np.concatenate([p.snr_db for p in parts]),
                            {k: np.concatenate([p.operating[k] for p in parts]) for k in data.operating},
                            data.source_hash)
@@ -270,15 +339,25 @@ def dataset_hash(ds) -> str:
     return digest.hexdigest()
 
 
-def dataset_windows(ds, rows: Sequence[int] | np.ndarray) -> list[Window]:
+def dataset_windows(ds, rows: Sequence[int] | np.ndarray, record_s: float | None = None) -> StoredWindows:
     """The :class:`monitor.window.Window` of each manifest row (positions, or a boolean mask such as
-    ``ds.trainable``) of a :class:`sim.dataset.Dataset`."""
+    ``ds.trainable``) of a :class:`sim.dataset.Dataset`, read when asked for; with ``record_s``, each window's
+    first ``record_s`` only, read as such (what a monitor that listened that long would have). ValueError for a
+    window shorter."""
     rows = np.asarray(rows)
-    return [Window(*ds.signals(int(i)), ds.asset) for i in (np.flatnonzero(rows) if rows.dtype == bool else rows)]
+    rows = np.flatnonzero(rows) if rows.dtype == bool else rows.astype(int)
+    n_window, n = int(ds.current_a.shape[1]), None
+    if record_s is not None and rows.size:
+        fs_hz = float(ds.manifest["fs_hz"].iloc[rows[0]])  # the window rate: one per dataset
+        n = int(round(record_s * fs_hz))
+        if not 2 <= n <= n_window:
+            raise ValueError(f"a {record_s:g} s record: the windows are {n_window / fs_hz:g} s long at {fs_hz:g} Hz")
+    return StoredWindows(ds, rows, n)
 
 
-def labelled_from_dataset(path: Path) -> LabelledWindows:
-    """The trainable windows of a dataset (:func:`sim.dataset.open_dataset`) as :class:`LabelledWindows`."""
+def labelled_from_dataset(path: Path, record_s: float | None = None) -> LabelledWindows:
+    """The trainable windows of a dataset (:func:`sim.dataset.open_dataset`) as :class:`LabelledWindows`; with
+    ``record_s``, each cut to its first ``record_s`` as it is read (:func:`dataset_windows`)."""
     from sim.dataset import open_dataset
 
     ds = open_dataset(path)
@@ -288,5 +367,6 @@ def labelled_from_dataset(path: Path) -> LabelledWindows:
     targets = np.array([target(r, None if not np.isfinite(p) else int(p))
                         for r, p in zip(m["regime"], periods, strict=True)], dtype=object)
     operating = {f: m[f].to_numpy(dtype=float, na_value=np.nan) for f in OPERATING_FIELDS if f in m.columns}
-    return LabelledWindows(dataset_windows(ds, rows), targets, m["point_id"].astype(str).to_numpy(dtype=object),
+    return LabelledWindows(NoisyWindows.of(dataset_windows(ds, rows, record_s)), targets,
+                           m["point_id"].astype(str).to_numpy(dtype=object),
                            m["snr_db"].to_numpy(dtype=float, na_value=np.nan), operating, dataset_hash(ds))

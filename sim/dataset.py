@@ -448,14 +448,15 @@ class Dataset:
         """Rows labelled periodic, quasi-periodic or chaotic (uncertain and failed points are left out)."""
         return self.manifest["trainable"].to_numpy(dtype=bool)
 
-    def signals(self, i: int) -> tuple[np.ndarray, np.ndarray, float]:
-        """Manifest row ``i`` (by position): current (n, 3) A, line voltages (n, 3) V, sample rate Hz."""
+    def signals(self, i: int, n_samples: int | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+        """Manifest row ``i`` (by position): current (n, 3) A, line voltages (n, 3) V, sample rate Hz; only the
+        first ``n_samples`` read if given (a shorter record of the same window)."""
         row = self.manifest.iloc[i]
         if pd.isna(row["array_index"]):
             raise ValueError(f"manifest row {i} ({row['window_id']}) has no signals: the point failed "
                              f"({row['reasons']})")
-        k = int(row["array_index"])
-        return self.current_a[k], self.voltage_v[k], float(row["fs_hz"])
+        k, n = int(row["array_index"]), self.current_a.shape[1] if n_samples is None else n_samples
+        return self.current_a[k, :n], self.voltage_v[k, :n], float(row["fs_hz"])
 
     def operating_point(self, i: int) -> OperatingPoint:
         """The operating point of manifest row ``i`` (to rerun or inspect it)."""

@@ -34,6 +34,8 @@ from monitor.classifier import (
 from monitor.evaluate import _period_scores
 from monitor.model_card import model_card, write_card
 from monitor.training import (
+    NoisyWindows,
+    StoredWindows,
     cells,
     dataset_windows,
     grouped_folds,
@@ -41,6 +43,7 @@ from monitor.training import (
     level_weights,
     macro_f1,
     training_set,
+    with_noise,
 )
 from monitor.window import Window
 from sim.dataset import open_dataset
@@ -274,6 +277,10 @@ def test_score_refuses_a_dataset_of_another_window(model_file, labelled, tmp_pat
     assert main(["score", "--dataset", str(ds), "--model", str(model)]) == 2
     assert "the model takes 1 s at 20000 Hz" in capsys.readouterr().err
     assert main(["score", "--dataset", str(tmp_path / "nothing"), "--model", str(model_file)]) == 2
+    capsys.readouterr()
+    for record_s, why in (("2", "a 2 s record: the windows are 1 s long"), ("0.5", "the model takes 1 s")):
+        assert main(["score", "--dataset", str(ds), "--model", str(model_file), "--record-s", record_s]) == 2
+        assert why in capsys.readouterr().err
 
 
 def test_dataset_reader(labelled, tmp_path):
@@ -286,6 +293,41 @@ def test_dataset_reader(labelled, tmp_path):
     assert len(by_mask) == len(labelled.windows) and len(dataset_windows(ds, [0, 2])) == 2
     np.testing.assert_array_equal(dataset_windows(ds, [2])[0].voltage_v, by_mask[2].voltage_v)
     assert main(["train", "--dataset", str(tmp_path / "nothing"), "--out", str(tmp_path)]) == 2
+
+
+def test_dataset_reader_reads_the_first_seconds_asked_for(labelled, tmp_path):
+    """``record_s`` reads each window's first samples only, the same values as the whole window's; a record longer
+    than the windows, or under two samples, is refused with the windows' length; windows are read when asked for
+    (nothing held: a StoredWindows in a NoisyWindows)."""
+    path = write_dataset(tmp_path / "ds", labelled)
+    whole, short = labelled_from_dataset(path), labelled_from_dataset(path, 0.25)
+    assert isinstance(short.windows, NoisyWindows) and isinstance(short.windows.source, StoredWindows)
+    assert short.windows[3].n_samples == 2500 and short.windows[3].duration_s == 0.25
+    np.testing.assert_array_equal(short.windows[3].current_a, whole.windows[3].current_a[:2500])
+    np.testing.assert_array_equal(short.windows[3].voltage_v, whole.windows[3].voltage_v[:2500])
+    for record_s in (1.5, 0.0001, -1.0):
+        with pytest.raises(ValueError, match="the windows are 1 s long at 10000 Hz"):
+            labelled_from_dataset(path, record_s)
+
+
+def test_noisy_copies_are_made_when_read_and_are_the_eager_ones(labelled):
+    """A noisy level's windows are made as they are read, each the same samples every time and the same as
+    :func:`with_noise` of its clean window with its seed; subsets and chains of them stay lazy and keep each
+    window's seed (the cross-validation reads a training set's windows in several passes)."""
+    full = training_set(labelled, (None, 60.0), seed=5, noise_draws=2)
+    n = len(labelled.at_snr(None))
+    assert isinstance(full.windows, NoisyWindows)
+    again = full.windows[n + 1]
+    np.testing.assert_array_equal(again.phases, full.windows[n + 1].phases)
+    np.testing.assert_array_equal(again.phases, with_noise(labelled.windows[1], 60.0, (5, 1, 60000)).phases)
+    part = full.subset(np.array([0, n + 1, 2 * n + 1]))
+    assert isinstance(part.windows, NoisyWindows) and len(part) == 3
+    np.testing.assert_array_equal(part.windows[0].phases, labelled.windows[0].phases)
+    np.testing.assert_array_equal(part.windows[1].phases, again.phases)
+    np.testing.assert_array_equal(part.windows[2].phases, full.windows[2 * n + 1].phases)
+    np.testing.assert_array_equal(part.windows[1:][0].phases, again.phases)
+    with pytest.raises(ValueError, match="clean windows only"):
+        full.windows.with_noise(50.0, [None] * len(full))
 
 
 @pytest.mark.slow

@@ -41,9 +41,12 @@ def _with_noise(windows: dict[str, Window], snr_db: float, seed: int) -> dict[st
 
 
 def test_a_one_second_window_answers_bit_for_bit_as_before(shipped):
-    """Its feature row is d778b5f's, bit for bit, and the shipped model's answer is the one it gives on that row
-    (BEFORE's stored answers are those of the model shipped at d778b5f, fb381e2298a7; a retrained model answers
-    anew, so the row, not the answer, is what must not move)."""
+    """Its feature row is d778b5f's, and the shipped model's answer is the one it gives on that row (BEFORE's
+    stored answers are those of the model shipped at d778b5f, fb381e2298a7; a retrained model answers anew, so the
+    row, not the answer, is what must not move). The row is d778b5f's bit for bit on the machine that recorded it;
+    on another CPU numpy's SIMD kernels (AVX-512 against AVX2: its transcendental functions and reductions) may
+    round the same code's result in the last place or two, so the row is compared to 1e-12 relative: a change of
+    path (the long-record transform, segments, another window) moves features by far more."""
     model, asset = shipped
     windows = _with_noise(committed_windows(asset), 50.0, 23)
     before = json.loads(BEFORE.read_text())
@@ -52,7 +55,7 @@ def test_a_one_second_window_answers_bit_for_bit_as_before(shipped):
     clf = classifier_step(model)
     for name, w in windows.items():
         analysis = feature_step(model).analyse(w)
-        assert analysis.features.tolist() == before[name]["features"], name
+        np.testing.assert_allclose(analysis.features, before[name]["features"], rtol=1e-12, atol=0, err_msg=name)
         row = np.array(before[name]["features"])[None, :]
         proba = clf.predict_proba(row)
         assert got[name]["label"] == str(clf.labels(proba)[0]), name
