@@ -6,7 +6,9 @@ Run: python3 bench/sequential_verdicts.py DATASET [MODEL.skops]  (a dataset of l
 --window 16``; the shipped model by default). Each trainable record, clean and in the noise realisations of
 ``epg score`` at 70, 50 and 30 dB, is cut into the model's 1 s windows at the CAN monitor's hop (0.5 s), each
 classified (``classify_window``), and the class probabilities run through the filter in order: a stationary
-stretch. Changes: each record's windows followed by those of another record of another regime (the next such in
+stretch ("stationary h" counts every record, noise realisations included; "signal h" the distinct simulated
+signal, one record's length per operating point: the noise draws of one point share its motion). Changes: each
+record's windows followed by those of another record of another regime (the next such in
 dataset order), the truth change at the second's first window; the delay is from there to the reported change.
 The filter's settings are monitor.sequential's defaults; ``EPG_CONFIDENCE`` and ``EPG_MEAN_DWELL_S`` override them
 (a sensitivity check, not a tuning: the figures of the defaults are the ones to quote). Plain printed figures, no
@@ -46,8 +48,9 @@ def main(dataset: Path, model_path: Path) -> None:
           f"dwell {settings.mean_dwell_s:g} s, confidence {settings.confidence:g}, evidence floor "
           f"{settings.evidence_floor:g}; windows of {WINDOW_S:g} s every {HOP_S:g} s; stated change-delay bound "
           f"(confident windows) {settings.change_delay_bound_s(HOP_S, WINDOW_S):.1f} s")
-    print("| SNR | records | stationary h | confident verdict: share of records, time median [p90] s | verdict "
-          "right | false changes (per h) | changes: reported, right | delay median [p90, max] s |")
+    print("| SNR | records | stationary h (signal h) | confident verdict: share of records, time median [p90] s | "
+          "verdict right | false changes (per h; per signal h) | changes: reported, right | delay median [p90, max] "
+          "s |")
     print("|---|---|---|---|---|---|---|---|")
     for snr in SNRS:
         s = training_set(data, [snr], 0, 1 if snr is None else 3)
@@ -78,8 +81,10 @@ def main(dataset: Path, model_path: Path) -> None:
         t = np.array(times) if times else np.array([np.nan])
         d = np.array(delays) if delays else np.array([np.nan])
         name = "clean" if snr is None else f"{snr:g} dB"
-        print(f"| {name} | {len(probs)} | {hours:.2f} | {confident / len(probs):.2f}, {np.median(t):.1f} "
-              f"[{np.percentile(t, 90):.1f}] | {right}/{confident} | {false} ({false / hours:.1f}) | "
+        signal_h = np.unique(s.points).size * s.windows[0].duration_s / 3600
+        print(f"| {name} | {len(probs)} | {hours:.2f} ({signal_h:.2f}) | {confident / len(probs):.2f}, "
+              f"{np.median(t):.1f} [{np.percentile(t, 90):.1f}] | {right}/{confident} | {false} ({false / hours:.1f}; "
+              f"{false / signal_h:.1f}) | "
               f"{reported}/{len(probs)}, {correct} | {np.median(d):.1f} [{np.percentile(d, 90):.1f}, "
               f"{np.max(d):.1f}] |", flush=True)
 

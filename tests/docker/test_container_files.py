@@ -35,7 +35,11 @@ def hadolint(dockerfile: Path) -> subprocess.CompletedProcess:
 
 
 def compose_config(*args: str) -> dict:
-    """The compose file as podman-compose resolves it; a failure to resolve fails the test with its message."""
+    """The compose file as podman-compose resolves it; a failure to resolve fails the test with its message.
+    podman-compose (1.6) asks the podman binary for its version before resolving anything, so without podman the
+    test skips (a failure under EPG_REQUIRE_SYSTEM=1: CI installs podman)."""
+    if shutil.which("podman") is None:
+        pytest.skip("podman-compose needs the podman binary (apt install podman; .ci/run installs it)")
     r = subprocess.run([tool("podman-compose"), "-f", str(DOCKER / "compose.yaml"), *args, "config"],
                        capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert r.returncode == 0, r.stderr
@@ -51,6 +55,7 @@ def test_the_dockerfile_is_hadolint_clean(tmp_path):
     assert "DL3006" in findings and "DL3008" in findings
 
 
+@pytest.mark.system
 def test_the_compose_file_resolves_to_the_service_the_monitor_and_the_database():
     services = compose_config()["services"]
     assert set(services) == {"service", "monitor", "db"}  # the Dask cluster only with its profile
@@ -64,6 +69,7 @@ def test_the_compose_file_resolves_to_the_service_the_monitor_and_the_database()
     assert service["image"] == monitor["image"]  # one image: the monitor is `epg monitor` in it
 
 
+@pytest.mark.system
 def test_the_dask_profile_adds_a_scheduler_and_workers_the_service_can_be_pointed_at():
     services = compose_config("--profile", "dask")["services"]
     assert {"scheduler", "worker"} <= set(services)
