@@ -5,8 +5,9 @@ Run: python3 bench/bench_long_records.py [MODEL.skops]  (the shipped model by de
 assertions). The record is simulated (paper preset, its defaults: periodic) through the sensor model at 50 dB,
 16-bit ADC, three phases and the line voltages, 10 kHz. The cases take turns (bench_features.interleaved), so a
 drift of this shared machine's speed hits them alike; the reference is the 1 s window's classification, timed in
-the same run, and every figure is given per second of signal and as a ratio to it and to the 16 windows of 1 s
-(the same 16 s of signal as today's serving would cover it). The run starts 3 s after the motor's start.
+the same run (the record of 1 s), and every figure is given per second of signal and as a ratio to it and to the
+16 windows of 1 s (the same 16 s of signal as today's serving would cover it).
+The run starts 3 s after the motor's start.
 """
 
 from __future__ import annotations
@@ -51,15 +52,16 @@ def main(model_path: Path) -> None:
     ones = [Window(sw.current_a[k * fs: (k + 1) * fs], sw.voltage_v[k * fs: (k + 1) * fs], sw.fs_hz, asset)
             for k in range(16)]
     records = {t: record(t) for t in RECORDS_S}
-    cases = {"reference: one 1 s window": lambda: classify_window(model, ones[0]),
-             "16 windows of 1 s, one after another": lambda: [classify_window(model, w) for w in ones]}
+    # The reference, one 1 s window, is the record of 1 s (a separate case of the same window read right after the
+    # 64 s record measured 1.7 times its cost: the caches that record flushed).
+    cases = {"16 windows of 1 s, one after another": lambda: [classify_window(model, w) for w in ones]}
     cases |= {f"one record of {t} s": (lambda w=w: classify_window(model, w)) for t, w in records.items()}
     for t, w in records.items():
         print(f"record of {t} s: {classify_window(model, w).label}")
-    seconds = {"reference: one 1 s window": 1, "16 windows of 1 s, one after another": 16}
+    seconds = {"16 windows of 1 s, one after another": 16}
     seconds |= {f"one record of {t} s": t for t in RECORDS_S}
     times = interleaved(cases, repeats=int(os.environ.get("REPEATS", "30")))
-    ref = np.median(times["reference: one 1 s window"])
+    ref = np.median(times["one record of 1 s"])
     ones_ref = np.median(times["16 windows of 1 s, one after another"]) / 16
     print(f"{'case':40s} {'median ms':>10s} {'ms per s of signal':>19s} {'per s / one 1 s window':>23s} "
           f"{'per s / 16 x 1 s':>17s}")

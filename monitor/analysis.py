@@ -29,6 +29,13 @@ SUPPLY_SEARCH = (0.5, 1.5)
 #: (sim.sensor), so its level is the sensor's noise floor.
 NOISE_BAND = (0.5, 0.8)
 
+#: Records at least this long (s) are transformed in single precision, their segments too: the transforms are most
+#: of a long record's cost, and in double precision a 16 s record cost 1.2 times a 1 s window per second of
+#: signal, in single 0.97 times (bench/bench_long_records.py). The rounding moves a noiseless record's per-bin
+#: floor from −201 to −194 dB re the fundamental and a 50 dB record's features by under 2e-4 dB. Shorter windows —
+#: the 1 s window every shipped model is trained on — keep double precision and their features bit for bit.
+SINGLE_PRECISION_FROM_S = 2.0
+
 #: Line voltages v_ab, v_bc, v_ca to phase voltages v_a, v_b, v_c of a three-wire supply (no zero sequence).
 LINE_TO_PHASE = np.array([[1.0, 0.0, -1.0], [-1.0, 1.0, 0.0], [0.0, -1.0, 1.0]]).T / 3.0
 
@@ -67,7 +74,8 @@ class CurrentSpectrum:
     demand (the analysis transforms it in place), is the current's modulus over time in A: the Park vector's
     |i_α + j i_β| with three phases (EPVA: the exact amplitude modulation at any modulation frequency), phase
     a's Hilbert envelope alone (the same below f_s; above f_s it shows the upper sideband alone, Bedrosian);
-    ``demodulated_power_rel`` (1, n_bins) its power spectrum re its mean (AM index m reads 20 log10 m).
+    ``demodulated_power_rel`` (1, n_bins) its power spectrum re its mean ``modulus_mean_a`` (AM index m reads
+    20 log10 m).
     ``voltage_phasors`` (3,) the line voltages' Hann spectrum at the fundamental's bin, V peak (None without
     voltage). ``rows`` the window's :class:`WindowRows` (``channel_stats`` the phases' statistics, whose
     variances are their AC powers, all but DC).
@@ -82,6 +90,7 @@ class CurrentSpectrum:
     demodulated_power_rel: np.ndarray
     voltage_phasors: np.ndarray | None
     rows: WindowRows
+    modulus_mean_a: float
     #: Levels already computed from this spectrum (the gate's noise floor is the features' too).
     memo: dict = field(default_factory=dict, compare=False, repr=False)
 
@@ -145,7 +154,7 @@ def current_spectrum(window: Window, rows: WindowRows) -> CurrentSpectrum:
         park_modulus(x, modulus)
         mean = float(modulus.mean())
         modulus -= mean
-    raw = scipy.fft.rfft(buffer)
+    raw = scipy.fft.rfft(buffer.astype(np.float32) if n >= SINGLE_PRECISION_FROM_S * window.fs_hz else buffer)
     df = window.fs_hz / n
     f_lo, f_hi = (f * window.asset.motor.supply_frequency_hz for f in SUPPLY_SEARCH)
     # The fundamental from the first bins' power alone, then every bin's power re it in one pass (dividing there
@@ -164,7 +173,7 @@ def current_spectrum(window: Window, rows: WindowRows) -> CurrentSpectrum:
         envelope = analytic_envelope(raw[0], n)
         mean = float(envelope.mean())
         demodulated = hann_power_from_rfft(scipy.fft.rfft(envelope - mean)[None, :], n, np.array([max(mean**2, TINY)]))
-    return CurrentSpectrum(df, raw[:k], power_rel, f0, f_bin, amplitude, demodulated, phasors, rows)
+    return CurrentSpectrum(df, raw[:k], power_rel, f0, f_bin, amplitude, demodulated, phasors, rows, mean)
 
 
 @dataclass(frozen=True)
@@ -205,13 +214,15 @@ def _segment_spectra(spectrum: CurrentSpectrum, fs_hz: float, segment_s: float) 
         return None
     hop = m // 2
     count = (n - m) // hop + 1
-    modulus = spectrum.modulus
-    mean = float(modulus.mean())
-    rows = np.empty((k + 1, n))
-    rows[:k] = x
-    np.subtract(modulus, mean, out=rows[k])
+    mean = spectrum.modulus_mean_a
+    if k == 3:  # the window's rows already hold the Park modulus less its mean after the phases
+        rows = spectrum.rows.current
+    else:
+        rows = np.empty((k + 1, n))
+        rows[:k] = x
+        np.subtract(spectrum.modulus, mean, out=rows[k])
     segments = np.lib.stride_tricks.sliding_window_view(rows, m, axis=1)[:, : (count - 1) * hop + 1: hop]
-    raw = scipy.fft.rfft(segments, axis=-1)  # (k + 1, count, bins)
+    raw = scipy.fft.rfft(segments.astype(np.float32), axis=-1)  # (k + 1, count, bins); a long record's: single
     divisor = np.repeat(np.append(np.maximum(spectrum.fundamental_a**2, TINY), max(mean**2, TINY)), count)
     power = hann_power_from_rfft(raw, m, divisor).reshape((k + 1) * count, -1)
     return SegmentSpectra(fs_hz / m, power[: k * count], power[k * count:], count, m)

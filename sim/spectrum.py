@@ -63,7 +63,9 @@ def hann_at(raw: np.ndarray, n: int, k: int) -> list[complex]:
 
 
 def _rows(raw: np.ndarray) -> np.ndarray:
-    raw = np.asarray(raw, dtype=complex)
+    """Contiguous complex rows; a single-precision spectrum stays single (its rows are read in double)."""
+    raw = np.asarray(raw)
+    raw = raw if raw.dtype in (np.complex64, np.complex128) else raw.astype(complex)
     return np.ascontiguousarray(raw.reshape(-1, raw.shape[-1]))
 
 

@@ -88,6 +88,47 @@ def line_margins_db(asset: Asset, durations_s: tuple[float, ...], seeds: range) 
             for d in durations_s}
 
 
+def test_a_long_record_in_single_precision_reads_as_in_double(shipped, monkeypatch):
+    """A record of SINGLE_PRECISION_FROM_S or more is transformed in single precision: at 55 dB its features are
+    double precision's within 1e-3 (dB, or the feature's unit), and a 1 s window's transform stays double."""
+    import monitor.analysis as analysis
+
+    _, asset = shipped
+    record = _sideband_record(asset, 4.0, -80.0, 55.0, 3)
+    single = CurrentFeatures().transform([record])[0]
+    assert analysis.current_spectrum(record, analysis.window_rows(record)).rfft.dtype == np.complex64
+    one = _sideband_record(asset, 1.0, -80.0, 55.0, 3)
+    assert analysis.current_spectrum(one, analysis.window_rows(one)).rfft.dtype == np.complex128
+    monkeypatch.setattr(analysis, "SINGLE_PRECISION_FROM_S", math.inf)
+    double = CurrentFeatures().transform([record])[0]
+    np.testing.assert_allclose(single, double, rtol=0, atol=1e-3)
+    assert not np.array_equal(single, double)  # the single-precision path did run
+
+
+def test_a_three_phase_records_segments_read_its_modulus(shipped):
+    """With three phases the segments take the window's rows as they are, the Park modulus less its mean after the
+    phases: each segment's modulus spectrum is that of the modulus computed afresh (to single precision)."""
+    import scipy.fft
+
+    from monitor.analysis import current_spectrum, segment_spectra, window_rows
+    from sim.spectrum import hann_power_from_rfft
+
+    _, asset = shipped
+    t = np.arange(40_000) / FS_HZ
+    rng = np.random.default_rng(4)
+    am = 1 + 0.01 * np.sin(2 * np.pi * 7.3 * t)
+    current = np.stack([30 * am * np.sin(2 * np.pi * 50 * t - k * 2 * np.pi / 3) for k in range(3)], axis=1)
+    window = Window(current + 0.01 * rng.standard_normal(current.shape), None, FS_HZ, asset)
+    spec = current_spectrum(window, window_rows(window))
+    seg = segment_spectra(spec, FS_HZ, 1.0)
+    modulus = spec.modulus
+    mean = float(modulus.mean())
+    for j in (0, 3):
+        piece = (modulus - mean)[j * 5000: j * 5000 + 10_000].astype(np.float32)
+        expected = hann_power_from_rfft(scipy.fft.rfft(piece)[None, :], 10_000, np.array([mean**2]))[0]
+        np.testing.assert_allclose(seg.demodulated_power_rel[j], expected, rtol=1e-4, atol=1e-12)
+
+
 @pytest.mark.slow
 def test_a_lines_margin_grows_as_10_log10_of_the_records_length(shipped):
     _, asset = shipped
