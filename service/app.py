@@ -42,8 +42,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         engine = db.engine_for(settings.store_url)
         db.check_current(engine)  # a store behind this code is refused at start-up (epg serve migrates first)
         app.state.store = db.sessions(engine)
+        # loads the active model and warms it up before the worker takes requests: its first answer is not ~1 s late
         app.state.models.attach(app.state.store, settings.model_path)
-        app.state.models.warm_up()  # before the worker takes requests: its first answer is not ~1 s late
         wire.warm_up()
         watcher = asyncio.create_task(app.state.models.watch())  # hot-swap: the store's active version
         yield

@@ -56,12 +56,16 @@ class ModelSlot:
         self._sync()
 
     def _load(self, model_id: str) -> ServedModel | None:
-        """A version from this worker's cache or the store; None (logged) when it fails to load."""
+        """A version from this worker's cache or the store, warmed up (:meth:`ServedModel.warm_up`: a model's
+        first classification pays for its own first-call costs, which a hot-swapped model would otherwise put on
+        its first request); None (logged) when it fails to load or to classify the warm-up windows."""
         if (served := self._loaded.get(model_id)) is not None:
             return served
         try:
             with self.sessions() as s:
-                return registry.load(self.data_dir, registry.get(s, model_id))
+                served = registry.load(self.data_dir, registry.get(s, model_id))
+            served.warm_up()
+            return served
         except (ValueError, OSError) as exc:
             self._error = f"model {model_id}: {exc}"
             log.error("%s; still serving %s", self._error, self._served.version if self._served else "nothing")
@@ -106,12 +110,6 @@ class ModelSlot:
                 await asyncio.to_thread(step)
             except SQLAlchemyError as exc:  # the store unreachable for a moment: go on with the model served
                 log.error("reading the registry: %s", exc)
-
-    def warm_up(self) -> None:
-        """The served model's first-call costs paid now (:meth:`monitor.serving.ServedModel.warm_up`): at a
-        worker's start, before it takes requests. Nothing to do without a model."""
-        if self._served is not None:
-            self._served.warm_up()
 
     @property
     def ready(self) -> bool:

@@ -80,6 +80,33 @@ def test_register_activate_rollback_archive(app_client, tmp_path, window):
     assert c.post("/v1/models/0123456789ab/activate", headers=KEY).status_code == 404
 
 
+def test_a_hot_swapped_model_is_warmed_up_before_it_is_served(app_client, tmp_path, monkeypatch):
+    """The watcher's load of a newly active version classifies the warm-up windows with it before the swap, so
+    its first request does not pay its first-call costs; a cached (preloaded) version was warmed when loaded."""
+    from monitor.serving import ServedModel
+
+    c = app_client
+    default = c.get("/v1/models").json()["active"]
+    new = _upload(c, variant(tmp_path, 0.7, name="warm")).json()["id"]
+    warmed, slot = [], c.app.state.models
+    real = ServedModel.warm_up
+
+    def recording(self):
+        warmed.append((self.version, slot.active().version))  # (warmed, served while it warms)
+        real(self)
+
+    monkeypatch.setattr(ServedModel, "warm_up", recording)
+    slot._loaded.pop(new, None)  # loaded from the store here, not from the preload's cache
+    assert c.post(f"/v1/models/{new}/activate", headers=KEY).status_code == 200
+    try:
+        slot._sync()
+        # warmed while another version was still served: before the swap
+        assert any(v == new and served != new for v, served in warmed) and slot.active().version == new
+    finally:
+        assert c.post("/v1/models/rollback", headers=KEY).json()["active"] == default
+        slot._sync()
+
+
 def test_the_served_name_follows_activation(app_client, tmp_path, window):
     """/v2/models/default (EPG_MODEL_NAME) answers with whichever model is active, its metadata naming the
     version; the registry name resolves too; the old version by number is a 404 saying which one is served."""
